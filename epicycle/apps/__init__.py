@@ -1,0 +1,1 @@
+"""Applications: the ``epicycle`` command line and the tools built on the library."""
