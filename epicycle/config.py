@@ -222,6 +222,26 @@ class LpmDamping(_Section):
     frequency_high_hz: float | None = Field(default=None, gt=0)
 
 
+class LpmMotor(_Section):
+    """``[lpm.motor]``: asynchronous motor for electro-mechanical run-ups (SPEC §3).
+
+    ``law = "study"`` is the study's torque–slip law
+    Tm = Tb / ((1 + (sb − s)²)·(a/s − b·s²)); ``"kloss"`` the standard Kloss curve
+    Tm = 2·Tb/(s/sb + sb/s). Tb = ``breakdown_torque_ratio`` × rated torque.
+    """
+
+    rated_power_w: float = Field(gt=0)
+    synchronous_rpm: float = Field(gt=0)
+    rated_slip: float = Field(default=0.04, gt=0, lt=1)
+    starting_torque_ratio: float = Field(default=2.7, gt=0)
+    breakdown_torque_ratio: float = Field(default=5.0, gt=0)
+    breakdown_slip: float = Field(default=0.8, gt=0, le=1)
+    constant_a: float = 50.0
+    constant_b: float = 3.0
+    rotor_inertia_kgm2: float = Field(default=5e-3, gt=0)
+    law: Literal["study", "kloss"] = "kloss"
+
+
 class LpmSection(_Section):
     """``[lpm]``: lumped-parameter model parameters (SPEC §3), SI units."""
 
@@ -233,6 +253,7 @@ class LpmSection(_Section):
     planet: LpmBody
     damping: LpmDamping = LpmDamping()
     bench: LpmBench | None = None
+    motor: LpmMotor | None = None
     gyroscopic: bool = False
 
 

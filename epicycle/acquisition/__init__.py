@@ -1,0 +1,1 @@
+"""Acquisition: files, CAN and MCAP to Recordings and streams of blocks, and back."""

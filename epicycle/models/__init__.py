@@ -1,0 +1,1 @@
+"""Lumped-parameter models of planetary sets and the back-to-back bench."""

@@ -1,0 +1,1 @@
+"""Signal processing: speed, order tracking, spectra, planetary TSA, condition indicators."""

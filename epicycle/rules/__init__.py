@@ -1,0 +1,1 @@
+"""Rules: LPM-simulated baselines, thresholds, decisions and fault identification."""
