@@ -23,6 +23,27 @@ from epicycle.errors import (
     UnknownFormatError,
 )
 
+_LAZY = {
+    "read": ("epicycle.acquisition", "read"),
+    "write": ("epicycle.acquisition", "write"),
+    "open_stream": ("epicycle.acquisition", "open_stream"),
+    "diagnose": ("epicycle.rules", "diagnose"),
+}
+_SUBPACKAGES = ("acquisition", "pipeline", "models", "rules", "apps", "kinematics")
+
+
+def __getattr__(name: str) -> object:
+    """Lazy attributes: heavy sub-packages load on first use, not on ``import epicycle``."""
+    import importlib
+
+    if name in _LAZY:
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"epicycle.{name}")
+    raise AttributeError(f"module 'epicycle' has no attribute {name!r}")
+
+
 __all__ = [
     "AcquisitionError",
     "AngleSignal",
@@ -38,5 +59,9 @@ __all__ = [
     "SpeedProfile",
     "UnknownFormatError",
     "__version__",
+    "diagnose",
     "load_config",
+    "open_stream",
+    "read",
+    "write",
 ]

@@ -1,0 +1,164 @@
+"""Run one function over many inputs: serially, on a process pool, or on a Dask cluster.
+
+The three engines return results in input order and, for a deterministic function, identical
+results: the batch never depends on where an item ran. A failing item never stops the batch:
+the function itself must catch the errors it can explain and return them as data; anything
+else is caught here and reported as an internal error of that item.
+"""
+
+from __future__ import annotations
+
+import glob
+import logging
+import os
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, TypeVar
+
+from epicycle.errors import EpicycleError
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class InputItem:
+    """One input of a batch: a path, or the reason it could not be resolved."""
+
+    path: str
+    error: str | None = None
+
+
+def expand_inputs(specs: Sequence[str], suffixes: Iterable[str]) -> list[InputItem]:
+    """Resolve FILE, DIR and GLOB arguments into a de-duplicated list of files.
+
+    Directories are searched recursively for files whose name ends with one of
+    ``suffixes`` (case-insensitive); folder and glob matches are sorted. An argument that
+    matches nothing is kept as an :class:`InputItem` with an ``error``, so that the batch
+    reports it instead of silently dropping it.
+    """
+    ends = tuple(s.lower() for s in suffixes)
+    out: list[InputItem] = []
+    seen: set[str] = set()
+    for spec in specs:
+        paths, error = _resolve(spec, ends)
+        if error is not None:
+            out.append(InputItem(spec, error))
+        for path in paths:
+            if path not in seen:
+                seen.add(path)
+                out.append(InputItem(path))
+    return out
+
+
+def _resolve(spec: str, ends: tuple[str, ...]) -> tuple[list[str], str | None]:
+    p = Path(spec)
+    if p.is_file():
+        return [str(p)], None
+    if p.is_dir():
+        files = sorted(
+            str(f) for f in p.rglob("*") if f.is_file() and f.name.lower().endswith(ends)
+        )
+        return files, None if files else f"no supported recordings in folder {spec}"
+    if glob.has_magic(spec):
+        matches = sorted(m for m in glob.glob(spec, recursive=True) if Path(m).is_file())
+        return matches, None if matches else f"no file matches {spec!r}"
+    return [], f"no such file or folder: {spec}"
+
+
+def _guarded(func: Callable[[T], R], item: T) -> tuple[R | None, str | None]:
+    try:
+        return func(item), None
+    except EpicycleError as err:
+        return None, str(err)
+    except Exception as err:  # the batch survives any single item
+        log.exception("internal error on %r", item)
+        return None, f"internal error: {type(err).__name__}: {err}"
+
+
+def run_batch(
+    func: Callable[[T], R],
+    items: Sequence[T],
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+    label: str = "items",
+) -> list[tuple[R | None, str | None]]:
+    """Apply ``func`` to each item; return ``(result, error)`` pairs in input order.
+
+    Parameters
+    ----------
+    func : callable
+        A module-level (picklable) function of one item.
+    items : sequence
+        Inputs, picklable.
+    workers : int
+        Worker processes (1 = serial in this process).
+    scheduler : str, optional
+        Dask scheduler address (``tcp://host:port``), or ``"local"`` for a local Dask cluster
+        of ``workers`` processes bound to 127.0.0.1.
+    progress : bool
+        Show a progress bar on stderr (rich).
+    label : str
+        What the items are, for the progress bar.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if scheduler is not None:
+        return _run_dask(func, items, scheduler, workers)
+    if workers == 1 or len(items) <= 1:
+        return [_guarded(func, it) for it in _progress(items, progress, label)]
+    ctx = get_context("spawn")  # fork is unsafe with threaded BLAS and dask in the parent
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(_guarded, func, it) for it in items]
+        return [f.result() for f in _progress(futures, progress, label)]
+
+
+def _progress(seq: Sequence[Any], enabled: bool, label: str) -> Iterable[Any]:
+    if not enabled or not sys.stderr.isatty() or len(seq) < 2:
+        return seq
+    from rich.progress import track
+
+    return track(seq, description=f"diagnosing {len(seq)} {label}", console=None, transient=True)
+
+
+def _run_dask(
+    func: Callable[[T], R], items: Sequence[T], scheduler: str, workers: int
+) -> list[tuple[R | None, str | None]]:
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as err:
+        from epicycle.errors import MissingDependencyError
+
+        raise MissingDependencyError("dask.distributed", "dask", "--scheduler") from err
+    if scheduler == "local":
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+    else:
+        cluster = None
+        client = Client(scheduler)
+    try:
+        futures = client.map(_guarded, [func] * len(items), list(items), pure=False)
+        return list(client.gather(futures))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def default_workers() -> int:
+    """Cores available to this process."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
