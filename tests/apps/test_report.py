@@ -1,0 +1,88 @@
+"""Report pages, figures and tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from epicycle.apps import report
+
+DIAG = {
+    "recording": "runs/spall <1>.uff",
+    "verdict": "alarm",
+    "operating": {"shaft": "carrier", "rpm_min": 290.0, "rpm_max": 300.0, "regime": "stationary"},
+    "findings": [
+        {
+            "component": "planet",
+            "planet": 1,
+            "severity": "alarm",
+            "indicator": "planet1_fault_db",
+            "value": 12.5,
+            "threshold": 6.0,
+            "fault_order": 2.708,
+            "shaft": "carrier",
+        }
+    ],
+    "indicators": {"planet1_fault_db": 12.5, "tsa_fm4": 3.1},
+}
+
+
+def test_page_markdown_and_html(tmp_path: Path) -> None:
+    png = report.plot_speed(
+        np.linspace(0, 1, 50), np.full(50, 296.0), "carrier", tmp_path / "speed.png"
+    )
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    page = report.RecordingPage(
+        DIAG["recording"], DIAG, [("Speed profile", png)], ["default LPM parameters were used"]
+    )
+    md, html = report.write_page(page, tmp_path)
+    text = md.read_text()
+    assert "**Verdict: alarm**" in text
+    assert "| planet | 1 | alarm | planet1_fault_db | 12.5 | 6 | 2.708 |" in text
+    assert "![Speed profile](speed.png)" in text
+    assert "&lt;1&gt;" in html.read_text()  # escaped
+    assert md.name == "spall_1_.uff.md"
+
+
+def test_figures_render(tmp_path: Path) -> None:
+    orders = np.linspace(0, 100, 1001)
+    amp = np.exp(-((orders - 66) ** 2))
+    report.plot_order_spectrum(
+        orders,
+        amp + 1e-6,
+        "carrier",
+        "m/s^2",
+        {"GMF": [65.0, 130.0], "planet pass": [63.0, 66.0]},
+        tmp_path / "os.png",
+    )
+    report.plot_order_map(
+        orders[:50], np.linspace(100, 300, 20), np.ones((20, 50)), "carrier", tmp_path / "om.png"
+    )
+    report.plot_averages(
+        {"carrier": np.sin(np.arange(256)), "planet 1": np.zeros(256)},
+        "m/s^2",
+        tmp_path / "avg.png",
+    )
+    report.plot_indicators(DIAG["findings"], tmp_path / "ind.png")
+    for name in ("os", "om", "avg", "ind"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+
+
+def test_tables_round_trip(tmp_path: Path) -> None:
+    rows = [{"recording": "a", "tsa_fm4": 3.0}, {"recording": "b", "tsa_fm4": 4.5}]
+    csv, parquet = report.write_tables(rows, tmp_path)
+    assert pd.read_csv(csv)["tsa_fm4"].tolist() == [3.0, 4.5]
+    assert parquet is not None
+    assert pd.read_parquet(parquet)["recording"].tolist() == ["a", "b"]
+    index = report.write_index([DIAG, {"recording": "bad.uff", "error": "truncated"}], tmp_path)
+    assert "| [runs/spall <1>.uff](spall_1_.uff.md) | alarm | 1 |" in index.read_text()
+    assert "truncated" in index.read_text()
+
+
+@pytest.mark.parametrize("text", ["a/b/c.uff", "", "///"])
+def test_slug_is_safe(text: str) -> None:
+    assert "/" not in report.slug(text)
+    assert report.slug(text)
