@@ -19,8 +19,6 @@ The result is a planar model with the study's damping; a report that uses it say
 
 from __future__ import annotations
 
-import math
-
 from epicycle.config import GearboxConfig, LpmBody, LpmDamping, LpmMesh, LpmSection
 
 #: The study's bench (SPEC §1), test set; SI units.
