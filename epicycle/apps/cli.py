@@ -21,6 +21,7 @@ log = logging.getLogger("epicycle")
 
 SUBCOMMANDS = (
     "epicycle.apps.kinematics_cmd",
+    "epicycle.apps.orders_cmd",
     "epicycle.apps.demo",
 )
 
