@@ -22,6 +22,8 @@ log = logging.getLogger("epicycle")
 SUBCOMMANDS = (
     "epicycle.apps.kinematics_cmd",
     "epicycle.apps.orders_cmd",
+    "epicycle.apps.modal_cmd",
+    "epicycle.apps.simulate_cmd",
     "epicycle.apps.demo",
 )
 

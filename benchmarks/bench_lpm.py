@@ -1,0 +1,120 @@
+"""LPM throughput: real-time factor of simulate() and of the Newmark/Woodbury integration.
+
+Cases: the study's 72-DOF back-to-back bench (3d) and a planar single set (18 DOF), 10 s at a
+20 480 Hz step. Reference: a straightforward Newmark that assembles K(t) and calls
+``numpy.linalg.solve`` every step (:func:`epicycle.models.integrate.newmark_direct`), run on a
+shorter span and extrapolated linearly in the number of steps.
+Targets: ≥ 10× real time (bench), ≥ 100× (planar set), ≥ 10× faster than the reference.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from epicycle.config import GearboxConfig, load_config
+from epicycle.models import simulate
+from epicycle.models.assembly import mesh_force_per_nm
+from epicycle.models.defects import defects_for
+from epicycle.models.integrate import NewmarkSystem, newmark_direct, small_blas
+from epicycle.models.mesh import MeshStiffness, build_laws
+from epicycle.models.params import Variant
+from epicycle.models.scenarios import build_scenario
+from epicycle.models.simulate import (
+    FloatArray,
+    Model,
+    Motion,
+    build_model,
+    default_input_rpm,
+    mesh_stiffness,
+    nominal_motion,
+    reference_load_nm,
+    run_model,
+    system_matrices,
+)
+from epicycle.resources import config_path
+
+DURATION_S = 10.0
+FS_HZ = 20480.0
+REFERENCE_S = 0.25
+CASES: tuple[tuple[str, Variant, bool], ...] = (
+    ("bench 3d (72 DOF)", "3d", True),
+    ("planar single set (18 DOF)", "planar", False),
+)
+
+
+Inputs = tuple[Model, Motion, FloatArray, NewmarkSystem, FloatArray]
+
+
+def _inputs(cfg: GearboxConfig, duration_s: float, variant: Variant, bench: bool) -> Inputs:
+    model = build_model(cfg, variant=variant, bench=bench)
+    n = round(duration_s * FS_HZ)
+    grid = np.asarray((np.arange(n + 1) - 1.0) / FS_HZ, dtype=np.float64)
+    scen = build_scenario(
+        "stationary", grid, speed_rpm=1498.5, rpm_from=None, rpm_to=None, load_nm=300.0,
+        default_rpm=default_input_rpm(cfg, model.train),
+    )  # fmt: skip
+    motion = nominal_motion(model, scen)
+    ref = reference_load_nm(cfg) * mesh_force_per_nm(model.params)
+    laws: dict[tuple[int, str], MeshStiffness] = dict(build_laws(model.params, model.facts, ref))
+    k_grid = mesh_stiffness(model, motion, laws, defects_for("sun-crack"))
+    system, K = system_matrices(model, scen, FS_HZ)
+    return model, motion, k_grid, system, K
+
+
+def _integration_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
+    with small_blas():
+        model, motion, k_grid, system, K = _inputs(cfg, DURATION_S, variant, bench)
+        t0 = time.perf_counter()
+        run_model(model, motion, k_grid, system, K)
+        return time.perf_counter() - t0
+
+
+def _reference_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
+    """Per-step numpy.linalg.solve Newmark over REFERENCE_S, extrapolated to DURATION_S."""
+    model, motion, k_grid, system, K = _inputs(cfg, REFERENCE_S, variant, bench)
+    asm = model.assembly
+    n = k_grid.shape[0] - 1
+    shapes = (K @ np.linalg.lstsq(K, asm.load_force, rcond=None)[0])[:, None]
+    load = motion.load_nm
+    dt = 1.0 / FS_HZ
+
+    def index(t: FloatArray) -> NDArray[np.int_]:
+        return np.rint(t / dt).astype(int)
+
+    t0 = time.perf_counter()
+    with small_blas():  # the fair setting for 18–72 DOF solves (see integrate.small_blas)
+        newmark_direct(
+            system, dt_s=dt, n_steps=n, q0=np.zeros(asm.n_dof), v0=np.zeros(asm.n_dof),
+            stiffness=lambda t: k_grid[index(t)], force_shapes=shapes,
+            force_gains=lambda t: load[index(t)][:, None],
+        )  # fmt: skip
+    return (time.perf_counter() - t0) * DURATION_S / REFERENCE_S
+
+
+def main() -> None:
+    """Print real-time factors and the speed-up over the reference for both cases."""
+    cfg = load_config(config_path("cantabria_b2b.toml"))
+    simulate(cfg, duration_s=0.05)  # compile the kernels (cached on disk afterwards)
+    simulate(cfg, duration_s=0.05, variant="planar", bench=False)
+    for name, variant, bench in CASES:
+        t0 = time.perf_counter()
+        simulate(
+            cfg, fault="sun-crack", duration_s=DURATION_S, fs_hz=FS_HZ, speed_rpm=1498.5,
+            variant=variant, bench=bench,
+        )  # fmt: skip
+        full = time.perf_counter() - t0
+        integ = _integration_time(cfg, variant, bench)
+        ref = _reference_time(cfg, variant, bench)
+        print(f"{name}: {DURATION_S:g} s at {FS_HZ:g} Hz")
+        print(f"  simulate()          {full:7.3f} s  real-time factor {DURATION_S / full:7.1f}x")
+        print(f"  integration only    {integ:7.3f} s  real-time factor {DURATION_S / integ:7.1f}x")
+        print(f"  reference (solve)   {ref:7.3f} s  (extrapolated from {REFERENCE_S:g} s)")
+        ratio = f"integration {ref / integ:6.1f}x, simulate() {ref / full:6.1f}x"
+        print(f"  speed-up vs reference: {ratio}")
+
+
+if __name__ == "__main__":
+    main()

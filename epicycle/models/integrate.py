@@ -1,0 +1,604 @@
+"""Implicit Newmark integration of M q̈ + C q̇ + (K0 + V·diag(k(t) − k0)·Vᵀ) q = F(t).
+
+Average-acceleration Newmark (γ = 1/2, β = 1/4; Newmark 1959, "A method of computation for
+structural dynamics", J. Eng. Mech. Div. 85), unconditionally stable and energy-conserving for
+linear undamped systems. The time-varying stiffness is a sum of rank-one springs along the
+columns of V (any stiffness law, nothing here knows about gears): the effective matrix
+A = K0 + a0·M + a1·C is inverted once and each step solves (A + V·D·Vᵀ) q = b exactly with
+the Woodbury identity (Woodbury 1950; Hager 1989, SIAM Rev. 31)::
+
+    q = y − Z·D·c,  y = A⁻¹b,  Z = A⁻¹V,  (I + VᵀZ·D)·c = Vᵀy,   D = diag(k(t) − k0)
+
+an m × m solve per step (m = number of springs). When C is classical (Rayleigh, no
+gyroscopic terms) the step runs in the modal coordinates of (K0, M), where A is diagonal and
+y costs O(n); otherwise in the physical coordinates with precomputed A⁻¹ products. Uncoupled
+blocks of the system (for spur gears the axial/tilting DOF are uncoupled from the in-plane
+ones) are detected from the matrices' sparsity and a block with neither load nor initial
+motion is skipped: it stays at rest exactly. The step loops are compiled with numba when it
+is installed (an optional dependency); without it a numpy loop runs the same algebra.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from epicycle.errors import ModelError
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+GAMMA, BETA = 0.5, 0.25
+#: Steps handed to the compiled kernel per call (callbacks are evaluated per block).
+BLOCK_STEPS = 8192
+
+StiffnessFn = Callable[[FloatArray], FloatArray]
+"""times (s,) → column stiffness k(t) (len, m), N/m (or the array itself, n_steps × m)."""
+GainFn = Callable[[FloatArray], FloatArray]
+"""times (s,) → force gains g(t) (len, s); F(t) = F_shapes @ g(t)."""
+
+
+@dataclass(frozen=True)
+class Response:
+    """Integrated outputs: ``displacement`` = q @ Wdᵀ, ``acceleration`` = q̈ @ Waᵀ per step."""
+
+    times_s: FloatArray
+    displacement: FloatArray
+    acceleration: FloatArray
+    stiffness: FloatArray
+
+
+def _woodbury_python(
+    Ainv: FloatArray,
+    M: FloatArray,
+    C: FloatArray,
+    V: FloatArray,
+    Z: FloatArray,
+    S: FloatArray,
+    dk: FloatArray,
+    F: FloatArray,
+    state: FloatArray,
+    dt: float,
+    Wd: FloatArray,
+    Wa: FloatArray,
+    out_d: FloatArray,
+    out_a: FloatArray,
+) -> None:
+    """Numpy step loop (the fallback without numba; same algebra as the compiled kernels)."""
+    a0 = 1.0 / (BETA * dt * dt)
+    a1 = GAMMA / (BETA * dt)
+    a2 = 1.0 / (BETA * dt)
+    a3 = 1.0 / (2.0 * BETA) - 1.0
+    a4 = GAMMA / BETA - 1.0
+    a5 = dt * (GAMMA / (2.0 * BETA) - 1.0)
+    n = M.shape[0]
+    m = V.shape[1]
+    q = state[0].copy()
+    v = state[1].copy()
+    a = state[2].copy()
+    eye = np.eye(m)
+    for k in range(F.shape[0]):
+        b = F[k] + M @ (a0 * q + a2 * v + a3 * a) + C @ (a1 * q + a4 * v + a5 * a)
+        y = Ainv @ b
+        if m > 0:
+            d = dk[k]
+            c = np.linalg.solve(eye + S * d, V.T @ y)
+            q_new = y - Z @ (d * c)
+        else:
+            q_new = y
+        a_new = a0 * (q_new - q) - a2 * v - a3 * a
+        v = v + dt * ((1.0 - GAMMA) * a + GAMMA * a_new)
+        q = q_new
+        a = a_new
+        out_d[k] = Wd @ q
+        out_a[k] = Wa @ a
+    state[0, :n] = q
+    state[1, :n] = v
+    state[2, :n] = a
+
+
+def _matvec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
+    """out = A·x (explicit loops, for the compiled kernels)."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+def _woodbury_correct(
+    y: FloatArray,
+    Vt: FloatArray,
+    Z: FloatArray,
+    S: FloatArray,
+    d: FloatArray,
+    r: FloatArray,
+    B: FloatArray,
+) -> None:
+    """y ← y − Z·D·c with (I + S·D)·c = Vᵀy, D = diag(d) (the Woodbury step, in place)."""
+    m = Vt.shape[0]
+    _matvec(Vt, y, r)
+    for i in range(m):
+        for j in range(m):
+            B[i, j] = S[i, j] * d[j]
+        B[i, i] += 1.0
+    _solve_inplace(B, r, m)
+    for i in range(m):
+        r[i] *= d[i]
+    for i in range(y.shape[0]):
+        acc = 0.0
+        for j in range(m):
+            acc += Z[i, j] * r[j]
+        y[i] -= acc
+
+
+def _newmark_update(
+    q: FloatArray, v: FloatArray, a: FloatArray, q_new: FloatArray, dt: float
+) -> None:
+    """Average-acceleration update of (q, v, a) to the new displacement, in place."""
+    a0 = 1.0 / (BETA * dt * dt)
+    a2 = 1.0 / (BETA * dt)
+    a3 = 1.0 / (2.0 * BETA) - 1.0
+    for i in range(q.shape[0]):
+        a_new = a0 * (q_new[i] - q[i]) - a2 * v[i] - a3 * a[i]
+        v[i] += dt * ((1.0 - GAMMA) * a[i] + GAMMA * a_new)
+        q[i] = q_new[i]
+        a[i] = a_new
+
+
+def _woodbury_loops(
+    Q: FloatArray,
+    R: FloatArray,
+    P: FloatArray,
+    AF: FloatArray,
+    Vt: FloatArray,
+    Z: FloatArray,
+    S: FloatArray,
+    dk: FloatArray,
+    G: FloatArray,
+    state: FloatArray,
+    dt: float,
+    Wd: FloatArray,
+    Wa: FloatArray,
+    out_d: FloatArray,
+    out_a: FloatArray,
+) -> None:
+    """Dense step kernel for numba (same algebra as :func:`_woodbury_python`).
+
+    y = A⁻¹b is formed as Q·q + R·v + P·a + (A⁻¹F_shapes)·g with the precomputed products
+    Q = A⁻¹(a0·M + a1·C), R = A⁻¹(a2·M + a4·C), P = A⁻¹(a3·M + a5·C).
+    """
+    n, m = Q.shape[0], Vt.shape[0]
+    q, v, a = state[0], state[1], state[2]
+    y, t1, t2, t3, t4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    r, B = np.empty(m), np.empty((m, m))
+    for k in range(dk.shape[0]):
+        _matvec(Q, q, t1)
+        _matvec(R, v, t2)
+        _matvec(P, a, t3)
+        _matvec(AF, G[k], t4)
+        for i in range(n):
+            y[i] = t1[i] + t2[i] + t3[i] + t4[i]
+        _woodbury_correct(y, Vt, Z, S, dk[k], r, B)
+        _newmark_update(q, v, a, y, dt)
+        _matvec(Wd, q, out_d[k])
+        _matvec(Wa, a, out_a[k])
+
+
+def _woodbury_modal(
+    inv_a: FloatArray,
+    damp: FloatArray,
+    AF: FloatArray,
+    Vt: FloatArray,
+    Z: FloatArray,
+    S: FloatArray,
+    dk: FloatArray,
+    G: FloatArray,
+    state: FloatArray,
+    dt: float,
+    Wd: FloatArray,
+    Wa: FloatArray,
+    out_d: FloatArray,
+    out_a: FloatArray,
+) -> None:
+    """Step kernel in modal coordinates, where M = I and C, K0 are diagonal (``damp``, …).
+
+    A is diagonal (``inv_a`` = 1/A), so y = A⁻¹b costs O(n); ``AF`` are the modal load shapes.
+    """
+    a0, a1, a2 = 1.0 / (BETA * dt * dt), GAMMA / (BETA * dt), 1.0 / (BETA * dt)
+    a3, a4, a5 = 1.0 / (2.0 * BETA) - 1.0, GAMMA / BETA - 1.0, dt * (GAMMA / (2.0 * BETA) - 1.0)
+    n, m = inv_a.shape[0], Vt.shape[0]
+    q, v, a = state[0], state[1], state[2]
+    y, f = np.empty(n), np.empty(n)
+    r, B = np.empty(m), np.empty((m, m))
+    for k in range(dk.shape[0]):
+        _matvec(AF, G[k], f)
+        for i in range(n):
+            b = a0 * q[i] + a2 * v[i] + a3 * a[i] + damp[i] * (a1 * q[i] + a4 * v[i] + a5 * a[i])
+            y[i] = (b + f[i]) * inv_a[i]
+        _woodbury_correct(y, Vt, Z, S, dk[k], r, B)
+        _newmark_update(q, v, a, y, dt)
+        _matvec(Wd, q, out_d[k])
+        _matvec(Wa, a, out_a[k])
+
+
+def _solve_inplace(B: FloatArray, r: FloatArray, m: int) -> None:
+    """Solve B·x = r in place (x in r) by Gaussian elimination with partial pivoting."""
+    for c in range(m):
+        p = c
+        for i in range(c + 1, m):
+            if abs(B[i, c]) > abs(B[p, c]):
+                p = i
+        if p != c:
+            for j in range(m):
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+            r[c], r[p] = r[p], r[c]
+        _eliminate(B, r, c, m)
+    for c in range(m - 1, -1, -1):
+        acc = r[c]
+        for j in range(c + 1, m):
+            acc -= B[c, j] * r[j]
+        r[c] = acc / B[c, c]
+
+
+def _eliminate(B: FloatArray, r: FloatArray, c: int, m: int) -> None:
+    """Eliminate column ``c`` below the pivot row."""
+    for i in range(c + 1, m):
+        f = B[i, c] / B[c, c]
+        for j in range(c, m):
+            B[i, j] -= f * B[c, j]
+        r[i] -= f * r[c]
+
+
+def _compiled_kernels() -> dict[str, Callable[..., None]]:
+    try:
+        import numba
+    except ImportError:
+        log.info("numba is not installed: Newmark runs the numpy step loop (slower)")
+        return {}
+    # fastmath lets LLVM vectorise the reductions (reassociation only; no NaN/inf shortcuts)
+    jit = numba.njit(cache=True, fastmath={"reassoc", "contract", "arcp"})
+    global _matvec, _woodbury_correct, _newmark_update, _solve_inplace, _eliminate
+    _eliminate = jit(_eliminate)
+    _solve_inplace = jit(_solve_inplace)
+    _matvec = jit(_matvec)
+    _newmark_update = jit(_newmark_update)
+    _woodbury_correct = jit(_woodbury_correct)
+    return {"dense": jit(_woodbury_loops), "modal": jit(_woodbury_modal)}
+
+
+_KERNELS: list[dict[str, Callable[..., None]]] = []
+
+
+def kernel(kind: str) -> Callable[..., None] | None:
+    """Compiled step kernel ``"dense"`` or ``"modal"``, ``None`` without numba."""
+    if not _KERNELS:
+        _KERNELS.append(_compiled_kernels())
+    return _KERNELS[0].get(kind)
+
+
+def modal_form(
+    M: FloatArray, C: FloatArray, K0: FloatArray, tol: float = 1e-9
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """(Φ, λ, c) with ΦᵀMΦ = I, ΦᵀK0Φ = diag λ, ΦᵀCΦ = diag c, or ``None`` if C does not
+    diagonalise (non-classical damping, gyroscopic terms) or K0 is not symmetric."""
+    if not np.allclose(K0, K0.T, rtol=0, atol=tol * np.abs(K0).max()):
+        return None
+    lam, phi = scipy.linalg.eigh(K0, M)
+    Cm = phi.T @ C @ phi
+    c = np.diag(Cm).copy()
+    off = Cm - np.diag(c)
+    if np.abs(off).max(initial=0.0) > tol * max(np.abs(c).max(initial=0.0), 1e-300):
+        return None
+    return phi, lam, c
+
+
+@contextlib.contextmanager
+def small_blas() -> Iterator[None]:
+    """Single-threaded BLAS/LAPACK for the small dense matrices of an LPM.
+
+    Threading a 72 × 72 eigenproblem costs far more in synchronisation than it saves (100×
+    slower on a loaded 2-core machine); uses threadpoolctl when installed, else does nothing.
+    """
+    try:
+        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+    except ImportError:
+        yield
+        return
+    with threadpool_limits(limits=1):
+        yield
+
+
+def blocks(*matrices: FloatArray) -> list[NDArray[np.int_]]:
+    """Index sets of the uncoupled blocks of a system given its (n×n or n×m) matrices."""
+    n = matrices[0].shape[0]
+    adj = np.zeros((n, n), dtype=bool)
+    for A in matrices:
+        nz = np.abs(A) > 0
+        if A.shape[1] == n:
+            adj |= nz | nz.T
+        else:  # n × m coupling columns: DOF sharing a column are coupled
+            adj |= (nz.astype(int) @ nz.T.astype(int)) > 0
+    count, labels = connected_components(csr_matrix(adj), directed=False)
+    return [np.flatnonzero(labels == c) for c in range(count)]
+
+
+@dataclass(frozen=True)
+class NewmarkSystem:
+    """The constant part of a problem: M, C, K0 (holding V·diag(k0)·Vᵀ), V and k0."""
+
+    M: FloatArray
+    C: FloatArray
+    K0: FloatArray
+    V: FloatArray
+    k0: FloatArray
+
+    def initial_acceleration(
+        self, q0: FloatArray, v0: FloatArray, f0: FloatArray, k: FloatArray
+    ) -> FloatArray:
+        """q̈(0) from the equation of motion at t = 0 with spring stiffness ``k``."""
+        K = self.K0 + (self.V * (k - self.k0)) @ self.V.T
+        return np.asarray(np.linalg.solve(self.M, f0 - self.C @ v0 - K @ q0), dtype=np.float64)
+
+
+def newmark(
+    system: NewmarkSystem,
+    *,
+    dt_s: float,
+    n_steps: int,
+    q0: FloatArray,
+    v0: FloatArray,
+    stiffness: StiffnessFn | FloatArray,
+    force_shapes: FloatArray,
+    force_gains: GainFn,
+    disp_outputs: FloatArray,
+    acc_outputs: FloatArray,
+    block_steps: int = BLOCK_STEPS,
+    use_compiled: bool = True,
+) -> Response:
+    """Integrate from t = 0 (state q0, v0) for ``n_steps`` steps of ``dt_s``.
+
+    Parameters
+    ----------
+    system : NewmarkSystem
+        M, C, K0, V (n × m), k0 (m,).
+    dt_s : float
+        Time step, s.
+    n_steps : int
+        Number of steps; outputs are at t = dt, 2·dt, …, n_steps·dt.
+    q0, v0 : ndarray (n,)
+        Initial displacement and velocity.
+    stiffness : callable or ndarray (n_steps, m)
+        times (s,) → spring stiffness k(t) (len, m), N/m; or those values at every step.
+    force_shapes : ndarray (n, s)
+        Load shapes; F(t) = force_shapes @ force_gains(t).
+    force_gains : callable
+        times (s,) → gains (len, s).
+    disp_outputs, acc_outputs : ndarray (p, n), (r, n)
+        Output rows applied to q and q̈.
+
+    Raises
+    ------
+    ModelError
+        When the response is not finite (an unstable or singular system).
+    """
+    times = np.asarray(dt_s * np.arange(1, n_steps + 1), dtype=np.float64)
+    out_d = np.zeros((n_steps, disp_outputs.shape[0]))
+    out_a = np.zeros((n_steps, acc_outputs.shape[0]))
+    if callable(stiffness):
+        k_all = np.zeros((n_steps, system.V.shape[1]))
+        for start in range(0, n_steps, block_steps):
+            t = times[start : start + block_steps]
+            k_all[start : start + t.size] = stiffness(t)
+    else:
+        k_all = np.asarray(stiffness, dtype=np.float64)
+        if k_all.shape != (n_steps, system.V.shape[1]):
+            raise ModelError(
+                f"stiffness array has shape {k_all.shape}, expected {(n_steps, system.V.shape[1])}"
+            )
+    active = _active_blocks(system, q0, v0, force_shapes)
+    for idx, cols in active:
+        _integrate_block(
+            system,
+            idx,
+            cols,
+            dt_s,
+            q0,
+            v0,
+            k_all,
+            times,
+            force_shapes,
+            force_gains,
+            disp_outputs,
+            acc_outputs,
+            out_d,
+            out_a,
+            block_steps,
+            use_compiled,
+        )
+    if not (np.all(np.isfinite(out_d)) and np.all(np.isfinite(out_a))):
+        raise ModelError("Newmark integration produced non-finite values (singular system?)")
+    return Response(times, out_d, out_a, k_all)
+
+
+def _active_blocks(
+    system: NewmarkSystem, q0: FloatArray, v0: FloatArray, force_shapes: FloatArray
+) -> list[tuple[NDArray[np.int_], NDArray[np.int_]]]:
+    """Uncoupled blocks that move (load or initial motion), with their spring columns."""
+    out = []
+    tol = 1e-13
+
+    def nonzero(x: FloatArray, idx: NDArray[np.int_]) -> bool:
+        return bool(np.any(np.abs(x[idx]) > tol * (np.abs(x).max() or 1.0)))
+
+    for idx in blocks(system.M, system.C, system.K0, system.V):
+        moving = nonzero(force_shapes, idx) or nonzero(q0, idx) or nonzero(v0, idx)
+        if not moving:
+            continue
+        cols = np.flatnonzero(np.any(system.V[idx] != 0, axis=0))
+        out.append((idx, cols))
+    return out
+
+
+def _integrate_block(
+    system: NewmarkSystem,
+    idx: NDArray[np.int_],
+    cols: NDArray[np.int_],
+    dt: float,
+    q0: FloatArray,
+    v0: FloatArray,
+    k_all: FloatArray,
+    times: FloatArray,
+    force_shapes: FloatArray,
+    force_gains: GainFn,
+    Wd_full: FloatArray,
+    Wa_full: FloatArray,
+    out_d: FloatArray,
+    out_a: FloatArray,
+    block_steps: int,
+    use_compiled: bool,
+) -> None:
+    ix = np.ix_(idx, idx)
+    sub = NewmarkSystem(
+        system.M[ix], system.C[ix], system.K0[ix], system.V[np.ix_(idx, cols)], system.k0[cols]
+    )
+    shapes = force_shapes[idx]
+    k_start = k_all[0, cols] if len(cols) else sub.k0
+    g0 = force_gains(np.zeros(1))[0]
+    a_init = sub.initial_acceleration(q0[idx], v0[idx], shapes @ g0, k_start)
+    state = np.vstack([q0[idx], v0[idx], a_init])
+    Wd, Wa = Wd_full[:, idx], Wa_full[:, idx]
+    step = _stepper(sub, dt, shapes, state, Wd, Wa, use_compiled)
+    for start in range(0, times.size, block_steps):
+        t = times[start : start + block_steps]
+        gains = np.ascontiguousarray(force_gains(t))
+        dk = np.ascontiguousarray(k_all[start : start + t.size][:, cols] - sub.k0)
+        od, oa = step(dk, gains)
+        out_d[start : start + t.size] += od
+        out_a[start : start + t.size] += oa
+
+
+Stepper = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+
+
+def _stepper(
+    sys_: NewmarkSystem,
+    dt: float,
+    shapes: FloatArray,
+    state: FloatArray,
+    Wd: FloatArray,
+    Wa: FloatArray,
+    use_compiled: bool,
+) -> Stepper:
+    """A function (Δk block, gain block) → outputs that advances ``state`` in place.
+
+    Modal kernel when C and K0 diagonalise with M (O(n·m) per step), else the dense kernel,
+    else (no numba, or ``use_compiled=False``) the numpy loop.
+    """
+    M, C, K0, V = sys_.M, sys_.C, sys_.K0, np.ascontiguousarray(sys_.V)
+    form = modal_form(M, C, K0) if use_compiled else None
+    modal_kernel = kernel("modal") if form is not None else None
+    if form is not None and modal_kernel is not None:
+        phi, lam, c = form
+        inv_a = 1.0 / (lam + c * (GAMMA / (BETA * dt)) + 1.0 / (BETA * dt * dt))
+        Vm = np.ascontiguousarray(phi.T @ V)
+        Vmt = np.ascontiguousarray(Vm.T)
+        Z = Vm * inv_a[:, None]
+        S = Vm.T @ Z
+        AF = np.ascontiguousarray(phi.T @ shapes)
+        Wdm, Wam = np.ascontiguousarray(Wd @ phi), np.ascontiguousarray(Wa @ phi)
+        Minv_phi = phi.T @ M  # η = ΦᵀM q
+        mstate = np.ascontiguousarray(state @ Minv_phi.T)
+
+        def run_modal(dk: FloatArray, gains: FloatArray) -> tuple[FloatArray, FloatArray]:
+            od, oa = np.zeros((dk.shape[0], Wd.shape[0])), np.zeros((dk.shape[0], Wa.shape[0]))
+            modal_kernel(inv_a, c, AF, Vmt, Z, S, dk, gains, mstate, dt, Wdm, Wam, od, oa)
+            return od, oa
+
+        return run_modal
+    A = K0 + M / (BETA * dt * dt) + C * (GAMMA / (BETA * dt))
+    Ainv = np.asarray(np.linalg.inv(A), dtype=np.float64)
+    Z = np.ascontiguousarray(Ainv @ V)
+    S = V.T @ Z
+    Vt = np.ascontiguousarray(V.T)
+    Wd, Wa = np.ascontiguousarray(Wd), np.ascontiguousarray(Wa)
+    dense = kernel("dense") if use_compiled else None
+    a0, a1, a2 = 1 / (BETA * dt * dt), GAMMA / (BETA * dt), 1 / (BETA * dt)
+    a3, a4, a5 = 1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
+    Q, R, P = (Ainv @ (x * M + y * C) for x, y in ((a0, a1), (a2, a4), (a3, a5)))
+    AF = np.ascontiguousarray(Ainv @ shapes)
+
+    def run_dense(dk: FloatArray, gains: FloatArray) -> tuple[FloatArray, FloatArray]:
+        od, oa = np.zeros((dk.shape[0], Wd.shape[0])), np.zeros((dk.shape[0], Wa.shape[0]))
+        if dense is not None:
+            dense(Q, R, P, AF, Vt, Z, S, dk, gains, state, dt, Wd, Wa, od, oa)
+        else:
+            F = np.ascontiguousarray(gains @ shapes.T)
+            _woodbury_python(Ainv, M, C, V, Z, S, dk, F, state, dt, Wd, Wa, od, oa)
+        return od, oa
+
+    return run_dense
+
+
+def newmark_direct(
+    system: NewmarkSystem,
+    *,
+    dt_s: float,
+    n_steps: int,
+    q0: FloatArray,
+    v0: FloatArray,
+    stiffness: StiffnessFn,
+    force_shapes: FloatArray,
+    force_gains: GainFn,
+) -> tuple[FloatArray, FloatArray]:
+    """Obviously-correct reference: assemble and solve the full effective matrix every step.
+
+    Returns q and q̈ at every step (n_steps × n). Used by the tests and the benchmark.
+    """
+    M, C, K0, V, k0 = system.M, system.C, system.K0, system.V, system.k0
+    a0, a1 = 1.0 / (BETA * dt_s**2), GAMMA / (BETA * dt_s)
+    times = np.asarray(dt_s * np.arange(1, n_steps + 1), dtype=np.float64)
+    k_all = stiffness(times)
+    F_all = force_gains(times) @ force_shapes.T
+    q, v = q0.copy(), v0.copy()
+    g0 = force_gains(np.zeros(1))[0]
+    k_first = k_all[0] if n_steps else k0
+    a = system.initial_acceleration(q, v, force_shapes @ g0, k_first)
+    qs, accs = np.zeros((n_steps, q.size)), np.zeros((n_steps, q.size))
+    for k in range(n_steps):
+        K = K0 + (V * (k_all[k] - k0)) @ V.T
+        b = F_all[k] + M @ (a0 * q + (1 / (BETA * dt_s)) * v + (1 / (2 * BETA) - 1) * a)
+        b = b + C @ (a1 * q + (GAMMA / BETA - 1) * v + dt_s * (GAMMA / (2 * BETA) - 1) * a)
+        q_new = np.linalg.solve(K + a0 * M + a1 * C, b)
+        a_new = a0 * (q_new - q) - (1 / (BETA * dt_s)) * v - (1 / (2 * BETA) - 1) * a
+        v = v + dt_s * ((1 - GAMMA) * a + GAMMA * a_new)
+        q, a = q_new, a_new
+        qs[k], accs[k] = q, a
+    return qs, accs
+
+
+def rayleigh(
+    M: FloatArray, K: FloatArray, ratios: tuple[float, float], freqs_hz: tuple[float, float]
+) -> FloatArray:
+    """Rayleigh damping C = αM + βK with modal damping ``ratios`` at ``freqs_hz``.
+
+    Solves ζ_i = α/(2ω_i) + β·ω_i/2 for the two targets (Chopra, *Dynamics of Structures*,
+    2012, §11.4).
+    """
+    w = 2 * np.pi * np.asarray(freqs_hz, dtype=float)
+    if w[0] <= 0 or w[1] <= 0:
+        raise ModelError(f"lpm.damping: target frequencies must be positive, got {freqs_hz}")
+    if np.isclose(w[0], w[1]):
+        alpha, beta = 0.0, 2 * ratios[0] / w[0]
+    else:
+        A = np.array([[1 / (2 * w[0]), w[0] / 2], [1 / (2 * w[1]), w[1] / 2]])
+        alpha, beta = np.linalg.solve(A, np.asarray(ratios, dtype=float))
+    return np.asarray(alpha * M + beta * K, dtype=np.float64)

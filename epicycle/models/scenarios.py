@@ -1,0 +1,129 @@
+"""Operating regimes of the simulations: input speed and load as functions of time (SPEC §4).
+
+* ``stationary``: constant speed and load;
+* ``run-up`` / ``run-down``: linear speed ramp over the recording between ``rpm_from`` and
+  ``rpm_to`` (up: lower to higher, down: higher to lower, whatever their order; missing ends
+  default to 0 and ``speed_rpm``); an inverter ramp, the motor model is a separate issue;
+* ``variable-load``: constant speed, load stepping between 0.5 and 1.5 × ``load_nm`` with
+  period ``load_period_s`` (1 s: the study's masses added and removed), 20 ms transitions;
+* ``variable-speed``: saw-tooth between ``rpm_from`` and ``rpm_to`` (default 500–1200 rpm)
+  with period ``speed_period_s`` (rise over 90 %, fall back over 10 % of it), constant load.
+
+Speeds are those of the input member (rpm); loads are the torque on the fixed member (the
+study's load arm on the test ring), N·m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from epicycle.errors import ConfigError
+
+FloatArray = NDArray[np.float64]
+REGIMES = ("stationary", "run-up", "run-down", "variable-load", "variable-speed")
+LOAD_STEP_RAMP_S = 0.02
+LOAD_STEP_DEPTH = 0.5
+SAWTOOTH_RPM = (500.0, 1200.0)
+#: Fraction of the saw-tooth period spent falling back (an inverter cannot jump in speed).
+SAWTOOTH_RETURN = 0.1
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Input speed (rpm) and load (N·m) at the sample times ``times_s``."""
+
+    regime: str
+    times_s: FloatArray
+    rpm: FloatArray
+    load_nm: FloatArray
+
+    def input_angle_rev(self) -> FloatArray:
+        """Input-member angle (revolutions) at ``times_s``, trapezoidal integral of the speed."""
+        steps = np.diff(self.times_s) * 0.5 * (self.rpm[1:] + self.rpm[:-1]) / 60.0
+        return np.concatenate(([0.0], np.cumsum(steps)))
+
+
+def _check(name: str, value: float | None, minimum: float = 0.0) -> None:
+    if value is not None and (not math.isfinite(value) or value < minimum):
+        raise ConfigError(name, f"must be a finite number ≥ {minimum:g}, got {value}")
+
+
+def _ramp(times_s: FloatArray, start: float, end: float) -> FloatArray:
+    span = max(float(times_s[-1] - times_s[0]), 1e-12)
+    return start + (end - start) * (times_s - times_s[0]) / span
+
+
+def _load_steps(times_s: FloatArray, load_nm: float, period_s: float) -> FloatArray:
+    """Square load steps (0.5 ↔ 1.5 × load) with raised-cosine transitions of 20 ms."""
+    phase = np.mod(times_s, period_s) / period_s
+    ramp = min(LOAD_STEP_RAMP_S / period_s, 0.25)
+    up = np.clip(phase / ramp, 0.0, 1.0)
+    down = np.clip((phase - 0.5) / ramp, 0.0, 1.0)
+    level = 0.5 * (1 - np.cos(np.pi * up)) - 0.5 * (1 - np.cos(np.pi * down))
+    return load_nm * (1.0 + LOAD_STEP_DEPTH * (2.0 * level - 1.0))
+
+
+def _ramp_profile(
+    regime: str, t: FloatArray, rpm0: float, rpm_from: float | None, rpm_to: float | None
+) -> FloatArray:
+    """Run-up from min to max of (rpm_from, rpm_to), run-down from max to min.
+
+    Missing ends default to 0 rpm and to the speed ``rpm0`` (``speed_rpm`` or the default).
+    """
+    up = regime == "run-up"
+    start = (0.0 if up else rpm0) if rpm_from is None else rpm_from
+    end = (rpm0 if up else 0.0) if rpm_to is None else rpm_to
+    lo, hi = sorted((start, end))
+    return np.clip(_ramp(t, lo, hi) if up else _ramp(t, hi, lo), 0.0, None)
+
+
+def _sawtooth(cycles: FloatArray) -> FloatArray:
+    """Rise over 1 − r of each cycle, fall back over r = :data:`SAWTOOTH_RETURN` (no jump)."""
+    phase = np.mod(cycles, 1.0)
+    rise = 1.0 - SAWTOOTH_RETURN
+    return np.where(phase < rise, phase / rise, (1.0 - phase) / SAWTOOTH_RETURN)
+
+
+def build_scenario(
+    regime: str,
+    times_s: FloatArray,
+    *,
+    speed_rpm: float | None,
+    rpm_from: float | None,
+    rpm_to: float | None,
+    load_nm: float,
+    default_rpm: float,
+    load_period_s: float = 1.0,
+    speed_period_s: float = 5.0,
+) -> Scenario:
+    """Speed and load profiles of ``regime`` at ``times_s`` (module docstring).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown regime or negative speeds/loads (the key is named).
+    """
+    if regime not in REGIMES:
+        raise ConfigError("regime", f"unknown regime {regime!r}; choose one of {list(REGIMES)}")
+    for key, value in (("speed_rpm", speed_rpm), ("rpm_from", rpm_from), ("rpm_to", rpm_to)):
+        _check(key, value)
+    _check("load_nm", load_nm)
+    t = np.asarray(times_s, dtype=float)
+    rpm0 = default_rpm if speed_rpm is None else speed_rpm
+    load = np.full(t.size, float(load_nm))
+    if regime == "stationary":
+        rpm = np.full(t.size, rpm0)
+    elif regime == "variable-load":
+        rpm = np.full(t.size, rpm0)
+        load = _load_steps(t, load_nm, load_period_s)
+    elif regime == "variable-speed":
+        lo = SAWTOOTH_RPM[0] if rpm_from is None else rpm_from
+        hi = SAWTOOTH_RPM[1] if rpm_to is None else rpm_to
+        rpm = lo + (hi - lo) * _sawtooth(np.maximum(t, 0.0) / speed_period_s)
+    else:
+        rpm = _ramp_profile(regime, t, rpm0, rpm_from, rpm_to)
+    return Scenario(regime, t, np.asarray(rpm, dtype=float), load)

@@ -1,0 +1,117 @@
+"""Transducer models: ring accelerometer with planet-pass window, tacho pulses, noise (SPEC §3).
+
+A transducer fixed on the ring sees each planet mostly while it passes (McFadden & Smith 1985,
+"An explanation for the asymmetry of the modulation sidebands about the tooth meshing
+frequency in epicyclic gear vibration", Proc. IMechE C 199; Inalpolat & Kahraman 2009,
+J. Sound Vib. 323): its tangential acceleration is the ring's rigid-body tangential
+acceleration at the sensor plus each planet's dynamic ring-mesh force, tangential component,
+over the ring mass, weighted by a periodic Hann lobe of the carrier angle of length T_c/N
+centred on the planet passing the sensor (:func:`planet_pass_window`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: High level of the tacho pulses, V (TTL-like optical probe).
+TACHO_HIGH_V = 5.0
+#: Fraction of a band pitch that is "black" (high).
+TACHO_DUTY = 0.5
+
+
+def wrap_pi(angle_rad: FloatArray) -> FloatArray:
+    """Angle wrapped into [−π, π)."""
+    return np.asarray(np.mod(angle_rad + np.pi, 2 * np.pi) - np.pi, dtype=float)
+
+
+def planet_pass_window(relative_angle_rad: FloatArray, n_planets: int) -> FloatArray:
+    """Hann lobe of width 2π/N: ½(1 + cos(N·φ)) for |φ| < π/N, else 0.
+
+    ``relative_angle_rad`` is the planet's angle minus the sensor's (both in the ring frame).
+    """
+    phi = wrap_pi(relative_angle_rad)
+    lobe = 0.5 * (1.0 + np.cos(n_planets * phi))
+    return np.where(np.abs(phi) < np.pi / n_planets, lobe, 0.0)
+
+
+def ring_sensor_acceleration(
+    mesh_force_n: FloatArray,
+    planet_angles_rad: FloatArray,
+    carrier_angle_rad: FloatArray,
+    sensor_angle_rad: float,
+    ring_mass_kg: float,
+    ring_pressure_angle_rad: float,
+    rigid_tangential_m_per_s2: FloatArray,
+) -> FloatArray:
+    """Tangential ring acceleration at the sensor, m/s² (module docstring).
+
+    Parameters
+    ----------
+    mesh_force_n : ndarray (samples, N)
+        Dynamic ring–planet mesh force of each planet (mean load removed), N.
+    planet_angles_rad : ndarray (N,)
+        Planet angles in the carrier frame.
+    carrier_angle_rad : ndarray (samples,)
+        Carrier angle relative to the ring.
+    sensor_angle_rad : float
+        Sensor position on the ring, measured like the planet angles.
+    ring_mass_kg : float
+        Ring mass.
+    ring_pressure_angle_rad : float
+        Ring–planet operating pressure angle (tangential share cos α_r of the mesh force).
+    rigid_tangential_m_per_s2 : ndarray (samples,)
+        The ring body's tangential acceleration at the sensor.
+    """
+    n = len(planet_angles_rad)
+    rel = carrier_angle_rad[:, None] + np.asarray(planet_angles_rad)[None, :] - sensor_angle_rad
+    w = planet_pass_window(rel, n)
+    local = (w * mesh_force_n).sum(axis=1) * math.cos(ring_pressure_angle_rad) / ring_mass_kg
+    return np.asarray(local + rigid_tangential_m_per_s2, dtype=float)
+
+
+def tacho_pulses(
+    shaft_angle_rev: FloatArray,
+    pulses_per_rev: int,
+    *,
+    joint_error_rev: float = 0.0,
+    missing_pulses: int = 0,
+    edge: str = "rising",
+) -> FloatArray:
+    """Square tacho pulses (V) of a zebra tape / toothed wheel with ``pulses_per_rev`` bands.
+
+    Band i spans [i, i + duty)/ppr of a revolution; the last band (the tape joint) is shifted
+    by ``joint_error_rev`` revolutions; the last ``missing_pulses`` bands are absent (missing-
+    tooth wheel). For ``edge = "falling"`` the signal is inverted so that the falling edge
+    marks the band start.
+    """
+    if abs(joint_error_rev) >= 0.5 / pulses_per_rev:
+        raise ValueError(
+            f"tacho_joint_error_rev: {joint_error_rev} must be below half a band "
+            f"({0.5 / pulses_per_rev:.3g} rev)"
+        )
+    pos = np.mod(shaft_angle_rev, 1.0) * pulses_per_rev
+    band = np.floor(pos).astype(int)
+    joint = pulses_per_rev - 1
+    # the joint band moves by less than half a pitch: it stays inside [joint − ½, joint + 1)
+    into_joint = pos - (joint + joint_error_rev * pulses_per_rev)
+    high = ((pos - band < TACHO_DUTY) & (band != joint)) | (
+        (into_joint >= 0) & (into_joint < TACHO_DUTY)
+    )
+    if missing_pulses:
+        high &= band < pulses_per_rev - missing_pulses
+    high_v = high.astype(float) * TACHO_HIGH_V
+    return TACHO_HIGH_V - high_v if edge == "falling" else high_v
+
+
+def add_noise(signal: FloatArray, snr_db: float | None, rng: np.random.Generator) -> FloatArray:
+    """White Gaussian measurement noise at ``snr_db`` (signal RMS over noise RMS, dB)."""
+    if snr_db is None:
+        return signal
+    rms = float(np.sqrt(np.mean(signal**2)))
+    sigma = rms / 10 ** (snr_db / 20.0)
+    return signal + rng.normal(0.0, sigma, signal.shape)

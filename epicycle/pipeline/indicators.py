@@ -1,0 +1,581 @@
+"""The indicator table: every condition indicator of a recording, one row per window.
+
+Gearbox mode (``cfg.gearbox`` given): speed (tacho, else vibration) → order tracking of the
+ring sensor in carrier angle (M·Q samples per carrier revolution, Q samples per mesh tooth) →
+per window of whole carrier revolutions: carrier TSA, separated planet averages, sun average
+(:mod:`.tsa`), their regular/residual/difference signals (:mod:`.residual`), statistics and
+gear metrics (:mod:`.metrics`), planetary fault evidence (:mod:`.evidence`) and operating
+descriptors (:mod:`.operating`). A recording with data gaps is processed per gap-free stretch;
+windows never straddle a gap.
+
+Generic mode (no ``[gearbox]``, or a held carrier where no planet passes the sensor):
+kinematics-free descriptors of the raw signal (:func:`.metrics.generic_descriptors`) in
+fixed-length time windows.
+
+Planet-pass phase: the configured ``[[sensors]] angle_deg`` when the speed comes from a tacho,
+else estimated from the data (:func:`.tsa.planet_pass_phase`) on the first window and kept.
+Every row also reports the data's own estimate and the modulation depth, and a warning is
+logged when a configured angle disagrees with the data.
+
+Column names are stable snake_case:
+
+* carrier average: ``tsa_{rms,peak,crest_factor,skewness,kurtosis}``, ``residual_*``,
+  ``difference_*`` (same statistics), gear metrics ``tsa_{fm0,fm4,m6a,m8a,na4,na4_star,nb4,
+  energy_ratio,sideband_level_factor,sideband_index}``, averaging quality ``tsa_n_averages``,
+  ``tsa_noise_rms``, ``tsa_coverage``;
+* separated averages ``planet<k>_*`` (k = 1 … N) and ``sun_*``: the same set with the gear's
+  name as prefix (``planet2_fm4``, ``sun_residual_kurtosis``);
+* evidence (dB over the local noise floor): ``planet<k>_fault_db``, ``sun_fault_db``,
+  ``ring_fault_db``; envelope and order-spectrum lines ``sun_env_db``, ``planet_env_db``,
+  ``sun_sideband_db``, ``planet_sideband_db``;
+* ``raw_*`` statistics of the time signal; ``n_carrier_revs``, ``sensor_angle_deg``,
+  ``sensor_angle_estimated_deg``, ``planet_pass_modulation``;
+* operating: ``rpm_mean``, ``rpm_min``, ``rpm_max`` (of the ``[operating]`` shaft, else the
+  tacho's), ``regime``, ``speed_quality``, ``load_nm`` (with a torque channel), ``t_start_s``,
+  ``t_end_s``.
+
+NA4/NB4 use a running baseline over the windows so far, in time order (Zakrajsek et al. 1993).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from epicycle.config import GearboxConfig
+from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
+from epicycle.errors import SignalError
+from epicycle.kinematics import GearTrain, PlanetaryStage, classify_phasing
+from epicycle.pipeline import evidence as ev
+from epicycle.pipeline import metrics as mt
+from epicycle.pipeline import tsa
+from epicycle.pipeline.operating import operating, torque_channel, window_quality
+from epicycle.pipeline.residual import OrderModel, SignalSet, decompose
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+log = logging.getLogger(__name__)
+
+#: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
+SAMPLES_PER_TOOTH = 12
+#: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
+CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
+
+
+@dataclass(frozen=True)
+class PlanetaryContext:
+    """Everything fixed by the configuration that the window computations need."""
+
+    stage: PlanetaryStage
+    train: GearTrain
+    channel: str
+    mesh: int
+    samples_per_tooth: int
+    config_sensor_angle_deg: float | None
+    settings: tsa.SeparationSettings
+
+    @classmethod
+    def from_config(
+        cls, cfg: GearboxConfig, channel: str, speed_source: str = "tacho"
+    ) -> PlanetaryContext:
+        """Context of ``channel`` (a configured sensor) in a gearbox config.
+
+        The configured sensor angle refers to the carrier angle at the first tacho pulse; a
+        speed estimated from vibration has an arbitrary angle origin, so the pass phase is
+        then always estimated from the data.
+        """
+        train = GearTrain.from_config(cfg)
+        angle = cfg.sensor(channel).angle_deg if speed_source == "tacho" else None
+        stage = train.stage
+        n = stage.n_planets
+        q = n * math.ceil(SAMPLES_PER_TOOTH / n)
+        return cls(
+            stage=stage,
+            train=train,
+            channel=channel,
+            mesh=tsa.mesh_per_carrier_rev(stage),
+            samples_per_tooth=q,
+            config_sensor_angle_deg=angle,
+            settings=tsa.SeparationSettings(samples_per_tooth=q),
+        )
+
+    @property
+    def samples_per_rev(self) -> int:
+        """Carrier-angle samples per revolution M·Q."""
+        return self.mesh * self.samples_per_tooth
+
+    @property
+    def max_order(self) -> float:
+        """Highest carrier order the tracker must keep: (EVIDENCE_HARMONICS + ½)·M."""
+        return min(0.45 * self.samples_per_rev, (ev.EVIDENCE_HARMONICS + 0.5) * self.mesh)
+
+    def carrier_model(self) -> OrderModel:
+        """Carrier TSA: mesh M with ±3 planet-pass sidebands (every order if unequally spaced)."""
+        if classify_phasing(self.stage).spacing == "equal":
+            return OrderModel(self.mesh, 1, self.stage.n_planets, CARRIER_REGULAR_SIDEBANDS)
+        return OrderModel(self.mesh, 1, 1, CARRIER_REGULAR_SIDEBANDS * self.stage.n_planets)
+
+
+@dataclass
+class IndicatorState:
+    """Running state across windows: NA4/NB4 baselines and the planet-pass phase.
+
+    JSON-serialisable with :meth:`to_dict` / :meth:`from_dict` (no pickling).
+    """
+
+    baselines: dict[str, mt.NA4Baseline] = field(default_factory=dict)
+    sensor_angle_deg: float | None = None
+    sensor_angle_source: str = ""
+
+    def baseline(self, key: str) -> mt.NA4Baseline:
+        """The running baseline named ``key`` (created empty on first use)."""
+        return self.baselines.setdefault(key, mt.NA4Baseline())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready state."""
+        return {
+            "baselines": {k: b.to_dict() for k, b in self.baselines.items()},
+            "sensor_angle_deg": self.sensor_angle_deg,
+            "sensor_angle_source": self.sensor_angle_source,
+        }
+
+    @classmethod
+    def from_dict(cls, state: dict[str, Any]) -> IndicatorState:
+        """Rebuild from :meth:`to_dict` output."""
+        return cls(
+            baselines={k: mt.NA4Baseline.from_dict(v) for k, v in state["baselines"].items()},
+            sensor_angle_deg=state["sensor_angle_deg"],
+            sensor_angle_source=state["sensor_angle_source"],
+        )
+
+
+# --------------------------------------------------------------------------- one average
+
+
+def _gear_metrics(sigs: SignalSet, prefix: str, state: IndicatorState) -> dict[str, float]:
+    m = sigs.model
+    res_var = mt.residual_variance(sigs.residual)
+    base = state.baseline(f"{prefix}_residual")
+    running = base.update(res_var)
+    env = mt.nb4_envelope(sigs.tsa, m.mesh_order)
+    env_running = state.baseline(f"{prefix}_envelope").update(mt.residual_variance(env))
+    return {
+        f"{prefix}_fm0": mt.fm0(
+            sigs.tsa, m.mesh_order, sideband_step=m.sideband_step, n_sidebands=m.n_regular_sidebands
+        ),
+        f"{prefix}_fm4": mt.fm4(sigs.difference),
+        f"{prefix}_m6a": mt.m6a(sigs.difference),
+        f"{prefix}_m8a": mt.m8a(sigs.difference),
+        f"{prefix}_na4": mt.na4(sigs.residual, running),
+        f"{prefix}_na4_star": mt.na4(sigs.residual, base.star_variance),
+        f"{prefix}_nb4": mt.nb4(env, env_running),
+        f"{prefix}_energy_ratio": mt.energy_ratio(sigs.difference, sigs.regular),
+        f"{prefix}_sideband_level_factor": mt.sideband_level_factor(
+            sigs.tsa, m.mesh_order, m.sideband_step
+        ),
+        f"{prefix}_sideband_index": mt.sideband_index(sigs.tsa, m.mesh_order, m.sideband_step),
+    }
+
+
+def average_columns(
+    avg: tsa.SyncAverage, model: OrderModel, prefix: str, state: IndicatorState
+) -> dict[str, float]:
+    """Statistics of TSA/residual/difference, gear metrics and averaging quality of one average.
+
+    ``prefix`` ``"tsa"`` names the carrier columns ``tsa_*``, ``residual_*``, ``difference_*``;
+    any other prefix gives ``{prefix}_*``, ``{prefix}_residual_*``, ``{prefix}_difference_*``.
+    """
+    sigs = decompose(avg, model)
+    head = "" if prefix == "tsa" else f"{prefix}_"
+    out = mt.statistics(sigs.tsa, prefix)
+    out.update(mt.statistics(sigs.residual, f"{head}residual"))
+    out.update(mt.statistics(sigs.difference, f"{head}difference"))
+    out.update(_gear_metrics(sigs, prefix, state))
+    out[f"{prefix}_n_averages"] = avg.n_averages
+    out[f"{prefix}_noise_rms"] = avg.noise_rms
+    out[f"{prefix}_coverage"] = avg.coverage
+    return out
+
+
+# --------------------------------------------------------------------------- one window
+
+
+#: Planet-pass modulation |c_N|/c_0 above which the estimated pass phase is trusted.
+MIN_PASS_MODULATION = 0.05
+#: Disagreement between configured and estimated pass phase that is logged, degrees.
+PASS_PHASE_TOLERANCE_DEG = 15.0
+
+
+def _sensor_angle(
+    phase: tsa.PlanetPassPhase, ctx: PlanetaryContext, state: IndicatorState
+) -> float:
+    """Configured sensor angle, else the first window's estimate (kept for later windows)."""
+    if state.sensor_angle_deg is None:
+        if ctx.config_sensor_angle_deg is not None:
+            state.sensor_angle_deg = float(ctx.config_sensor_angle_deg)
+            state.sensor_angle_source = "config"
+            _check_config_angle(phase, state.sensor_angle_deg, ctx.stage.n_planets)
+        else:
+            state.sensor_angle_deg = phase.sensor_angle_deg
+            state.sensor_angle_source = "estimated"
+            log.info(
+                "sensor angle estimated from the planet-pass modulation: %.1f° (mod %.0f°)",
+                phase.sensor_angle_deg,
+                360.0 / ctx.stage.n_planets,
+            )
+    return state.sensor_angle_deg
+
+
+def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -> None:
+    off = tsa.phase_mismatch_deg(phase.sensor_angle_deg, config_deg, n)
+    if phase.modulation >= MIN_PASS_MODULATION and off > PASS_PHASE_TOLERANCE_DEG:
+        log.warning(
+            "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
+            "phase of the data (%.1f°, modulation %.2f): check [[sensors]] angle_deg and the "
+            "tacho reference, planet separation depends on it",
+            config_deg,
+            off,
+            360.0 / n,
+            phase.sensor_angle_deg,
+            phase.modulation,
+        )
+
+
+def window_indicators(
+    win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState
+) -> dict[str, float]:
+    """All angle-domain indicators of one window of whole carrier revolutions.
+
+    Updates ``state`` (running baselines; the sensor angle on first use).
+    """
+    st = ctx.stage
+    carrier = tsa.carrier_tsa(win, st)
+    phase = tsa.planet_pass_phase(carrier, st)
+    beta = _sensor_angle(phase, ctx, state)
+    planets, sun = tsa.separate(win, st, beta, ctx.settings)
+    out = average_columns(carrier, ctx.carrier_model(), "tsa", state)
+    for avg in planets:
+        out.update(average_columns(avg, OrderModel(st.planet_teeth), avg.name, state))
+        out[f"{avg.name}_fault_db"] = ev.planet_fault_db(avg, st)
+    out.update(average_columns(sun, OrderModel(st.sun_teeth), "sun", state))
+    out["sun_fault_db"] = ev.sun_fault_db(sun, st)
+    out["ring_fault_db"] = ev.ring_fault_db(carrier, st)
+    if win.n_revs >= 4:
+        out.update(ev.spectral_evidence_db(win, carrier, st))
+    else:
+        keys = ("sun_env_db", "planet_env_db", "sun_sideband_db", "planet_sideband_db")
+        out.update(dict.fromkeys(keys, float("nan")))
+    out["n_carrier_revs"] = float(win.n_revs)
+    out["sensor_angle_deg"] = beta
+    out["sensor_angle_estimated_deg"] = phase.sensor_angle_deg
+    out["planet_pass_modulation"] = phase.modulation
+    return out
+
+
+def slice_revs(sig: AngleSignal, first_rev: int, n_revs: int) -> AngleSignal:
+    """Revolutions [first_rev, first_rev + n_revs) (absolute shaft revolutions) of ``sig``."""
+    spr = sig.samples_per_rev
+    a = (first_rev - round(sig.start_rev)) * spr
+    b = a + n_revs * spr
+    if a < 0 or b > sig.samples.size:
+        raise SignalError(f"slice_revs: revolutions {first_rev}+{n_revs} lie outside the signal")
+    return AngleSignal(
+        sig.samples[a:b], sig.shaft, spr, sig.times_s[a:b], float(first_rev), sig.channel, sig.unit
+    )
+
+
+def window_span_s(win: AngleSignal) -> tuple[float, float]:
+    """[time of the first sample, time one carrier sample after the last) of a window, s."""
+    return float(win.times_s[0]), float(2 * win.times_s[-1] - win.times_s[-2])
+
+
+def window_profile(
+    win: AngleSignal, train: GearTrain, shaft: str, quality: float = 1.0
+) -> SpeedProfile:
+    """Speed profile of ``shaft`` rebuilt from the sample times of a carrier-angle window.
+
+    Knots every quarter carrier revolution (the tracker placed the samples on the profile, so
+    this is the same smooth curve); angles scaled by |ratio(shaft, carrier)| (rigid-body
+    kinematics). Used for the operating columns in batch and streaming alike.
+    """
+    step = max(1, win.samples_per_rev // 4)
+    idx = np.r_[np.arange(0, win.samples.size, step), win.samples.size - 1]
+    t1 = window_span_s(win)[1]
+    times = np.r_[win.times_s[idx], t1]
+    angles = np.r_[win.angle_rev[idx], win.start_rev + win.samples.size / win.samples_per_rev]
+    ratio = 1.0 if shaft == "carrier" else abs(train.ratio(shaft, "carrier"))
+    return SpeedProfile(shaft, times, angles * ratio, quality=float(np.clip(quality, 0.0, 1.0)))
+
+
+def window_row(
+    win: AngleSignal,
+    ctx: PlanetaryContext,
+    state: IndicatorState,
+    *,
+    raw: FloatArray,
+    torque: Channel | None,
+    speed_quality: float,
+    report_shaft: str,
+) -> dict[str, float | str]:
+    """One table row: indicators of ``win``, raw statistics, operating descriptors.
+
+    Parameters
+    ----------
+    win : AngleSignal
+        Whole carrier revolutions of the ring sensor.
+    ctx, state : PlanetaryContext, IndicatorState
+        Configuration context and running state (updated).
+    raw : ndarray
+        Time-domain samples of the sensor over the window (for the ``raw_*`` statistics).
+    torque : Channel, optional
+        Torque channel (``load_nm``).
+    speed_quality : float
+        Speed quality of the window, [0, 1].
+    report_shaft : str
+        Shaft whose rpm the operating columns report.
+    """
+    t0, t1 = window_span_s(win)
+    row: dict[str, float | str] = dict(window_indicators(win, ctx, state))
+    row.update(mt.statistics(raw[np.isfinite(raw)], "raw"))
+    profile = window_profile(win, ctx.train, report_shaft, speed_quality)
+    row.update(operating(profile, t0, t1, torque).columns())
+    return row
+
+
+def raw_samples(ch: Channel, t0_s: float, t1_s: float) -> FloatArray:
+    """Samples of ``ch`` with t0_s <= t < t1_s."""
+    a = max(0, math.ceil((t0_s - ch.t0_s) * ch.fs_hz - 1e-9))
+    b = max(a, math.ceil((t1_s - ch.t0_s) * ch.fs_hz - 1e-9))
+    return np.asarray(ch.samples[a:b], dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- entry points
+
+
+def primary_channel(rec: Recording, cfg: GearboxConfig, channel: str | None = None) -> str:
+    """``channel`` if given, else the first configured sensor present in ``rec``."""
+    if channel is not None:
+        rec[channel]  # raises KeyError naming the channels
+        return channel
+    for sensor in cfg.sensors:
+        if sensor.channel in rec:
+            return sensor.channel
+    raise SignalError(
+        f"{rec.source or 'recording'}: none of the configured sensors "
+        f"{[s.channel for s in cfg.sensors]} is in the recording ({rec.channel_names})"
+    )
+
+
+def track_carrier(
+    rec: Recording, cfg: GearboxConfig, speed: SpeedProfile | None, channel: str
+) -> tuple[AngleSignal, SpeedProfile, PlanetaryContext]:
+    """Speed profile and the carrier-angle signal of ``channel`` (the colleague modules)."""
+    from epicycle.pipeline.resample import order_track
+    from epicycle.pipeline.speed import speed_profile
+
+    profile = speed if speed is not None else speed_profile(rec, cfg)
+    ctx = PlanetaryContext.from_config(cfg, channel, profile.source)
+    ang = order_track(
+        rec,
+        profile,
+        channel=channel,
+        shaft="carrier",
+        samples_per_rev=ctx.samples_per_rev,
+        max_order=ctx.max_order,
+        train=ctx.train,
+    )
+    return ang, profile, ctx
+
+
+def report_shaft(cfg: GearboxConfig, profile: SpeedProfile) -> str:
+    """Shaft the operating rpm refer to: the ``[operating]`` shaft, else the profile's."""
+    if cfg.operating is not None and cfg.operating.shaft is not None:
+        return cfg.operating.shaft
+    return profile.shaft
+
+
+def indicators(
+    rec: Recording,
+    cfg: GearboxConfig,
+    *,
+    window_revs: int | None = None,
+    speed: SpeedProfile | None = None,
+    channel: str | None = None,
+    window_s: float | None = None,
+    state: IndicatorState | None = None,
+) -> pd.DataFrame:
+    """Condition indicators of a recording: one row per window, one column per indicator.
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording (accelerometer + tacho/speed, optional torque channel).
+    cfg : GearboxConfig
+        Gearbox configuration; without ``[gearbox]`` the generic mode runs.
+    window_revs : int, optional
+        Window length in whole carrier revolutions, non-overlapping (default: one window with
+        every whole carrier revolution).
+    speed : SpeedProfile, optional
+        Precomputed speed profile (default: :func:`epicycle.pipeline.speed.speed_profile`).
+    channel : str, optional
+        Accelerometer channel (default: the first configured sensor in the recording).
+    window_s : float, optional
+        Generic mode only: window length, s (default: the whole recording).
+    state : IndicatorState, optional
+        Running state to continue (NA4/NB4 baselines over earlier recordings, the pass
+        phase); updated in place. Default: a fresh state.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns as in the module docstring; ``attrs`` holds ``shaft`` (rpm reference),
+        ``speed_source``, ``channel``, ``sensor_angle_source``.
+    """
+    import pandas as pd
+
+    ch = primary_channel(rec, cfg, channel)
+    if cfg.gearbox is None:
+        return generic_indicators(rec, ch, window_s=window_s)
+    if GearTrain.from_config(cfg).ratio("carrier") == 0.0:
+        log.warning(
+            "%s: the carrier is held (star arrangement): no planet passes the sensor, so no "
+            "planetary TSA; computing the kinematics-free indicators",
+            rec.source or "recording",
+        )
+        return generic_indicators(rec, ch, window_s=window_s)
+    state = IndicatorState() if state is None else state
+    rows: list[dict[str, float | str]] = []
+    source, shaft = "none", default_report_shaft(cfg)
+    for part in gap_free_parts(rec, ch):
+        try:
+            part_rows, source, shaft = _part_rows(part, cfg, speed, ch, window_revs, state)
+        except SignalError as err:
+            if part is rec:
+                raise
+            log.warning("%s: segment %.2f–%.2f s skipped: %s", rec.source, *_span(part, ch), err)
+            continue
+        rows += part_rows
+    if not rows:
+        raise SignalError(f"{rec.source or 'recording'}: no gap-free stretch holds one window")
+    table = pd.DataFrame(rows)
+    table.attrs.update(
+        shaft=shaft,
+        speed_source=source,
+        channel=ch,
+        sensor_angle_source=state.sensor_angle_source,
+    )
+    return table
+
+
+def _span(rec: Recording, channel: str) -> tuple[float, float]:
+    c = rec[channel]
+    return c.t0_s, c.t0_s + c.duration_s
+
+
+def default_report_shaft(cfg: GearboxConfig) -> str:
+    """The ``[operating]`` shaft, else the tacho's, else the carrier."""
+    if cfg.operating is not None and cfg.operating.shaft is not None:
+        return cfg.operating.shaft
+    return cfg.tacho.shaft if cfg.tacho is not None else "carrier"
+
+
+def gap_free_parts(rec: Recording, channel: str) -> list[Recording]:
+    """The recording itself when ``channel`` has no gap, else one slice per gap-free stretch."""
+    ch = rec[channel]
+    if not ch.gaps:
+        return [rec]
+    return [
+        rec.slice_time(ch.t0_s + a / ch.fs_hz, ch.t0_s + b / ch.fs_hz) for a, b in ch.segments()
+    ]
+
+
+def _part_rows(
+    rec: Recording,
+    cfg: GearboxConfig,
+    speed: SpeedProfile | None,
+    ch: str,
+    window_revs: int | None,
+    state: IndicatorState,
+) -> tuple[list[dict[str, float | str]], str, str]:
+    ang, profile, ctx = track_carrier(rec, cfg, speed, ch)
+    shaft = report_shaft(cfg, profile)
+    torque = torque_channel(rec)
+    rows = []
+    for win in carrier_windows(ang, window_revs):
+        t0, t1 = window_span_s(win)
+        rows.append(
+            window_row(
+                win,
+                ctx,
+                state,
+                raw=raw_samples(rec[ch], t0, t1),
+                torque=torque,
+                speed_quality=window_quality(profile, t0, t1),
+                report_shaft=shaft,
+            )
+        )
+    return rows, profile.source, shaft
+
+
+def carrier_windows(ang: AngleSignal, window_revs: int | None) -> list[AngleSignal]:
+    """Consecutive windows of ``window_revs`` whole carrier revolutions (all when ``None``)."""
+    if window_revs is None:
+        return [slice_revs(ang, round(ang.start_rev), ang.n_revs)]
+    if window_revs < 1:
+        raise SignalError(f"window_revs must be a positive integer, got {window_revs}")
+    count = ang.n_revs // window_revs
+    if count == 0:
+        raise SignalError(
+            f"{ang.channel or 'signal'}: {ang.n_revs} carrier revs, less than one window of "
+            f"{window_revs}"
+        )
+    start = round(ang.start_rev)
+    return [slice_revs(ang, start + k * window_revs, window_revs) for k in range(count)]
+
+
+#: Largest fraction of lost samples with which a generic window is still evaluated.
+MAX_MISSING_FRACTION = 0.1
+
+
+def generic_row(x: FloatArray, fs_hz: float, t0_s: float) -> dict[str, float | str] | None:
+    """One generic-mode row for the samples ``x`` starting at ``t0_s`` (None: too many lost)."""
+    ok = np.isfinite(x)
+    if np.mean(ok) < 1.0 - MAX_MISSING_FRACTION:
+        log.warning(
+            "generic window at %.3f s skipped: %.0f %% of it is lost", t0_s, 100 * (1 - ok.mean())
+        )
+        return None
+    row: dict[str, float | str] = dict(mt.generic_descriptors(x[ok], fs_hz))
+    row.update(rpm_mean=np.nan, rpm_min=np.nan, rpm_max=np.nan, regime="unknown", speed_quality=0.0)
+    row.update(t_start_s=t0_s, t_end_s=t0_s + x.size / fs_hz)
+    return row
+
+
+def generic_indicators(
+    rec: Recording, channel: str, *, window_s: float | None = None
+) -> pd.DataFrame:
+    """Kinematics-free indicators in fixed-length time windows (whole record when ``None``).
+
+    Operating columns carry NaN speed, ``regime`` ``"unknown"`` and ``speed_quality`` 0.
+    """
+    import pandas as pd
+
+    ch = rec[channel]
+    n = ch.n_samples if window_s is None else round(window_s * ch.fs_hz)
+    if n < 16 or n > ch.n_samples:
+        raise SignalError(
+            f"channel {channel!r}: window of {n} samples does not fit {ch.n_samples} samples"
+        )
+    rows = []
+    for a in range(0, ch.n_samples - n + 1, n):
+        row = generic_row(ch.samples[a : a + n], ch.fs_hz, ch.t0_s + a / ch.fs_hz)
+        if row is not None:
+            rows.append(row)
+    table = pd.DataFrame(rows)
+    table.attrs.update(shaft="", speed_source="none", channel=channel, sensor_angle_source="")
+    return table

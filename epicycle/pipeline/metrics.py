@@ -1,0 +1,427 @@
+"""Condition indicators on plain arrays: statistics and the classical gear metrics.
+
+Every function takes 1-D sample arrays (one period of a synchronous average, or any block of
+samples) and returns a float. Definitions follow the NASA gear-diagnostics literature:
+
+* Stewart 1977, "Some useful data analysis techniques for gearbox diagnostics", Univ. of
+  Southampton report MHM/R/10/77 (FM0, FM4);
+* Zakrajsek, Townsend & Decker 1993, "An analysis of gear fault detection methods as applied
+  to pitting fatigue failure data", NASA TM-105950 (M6A, M8A, NA4, NB4);
+* Zakrajsek, Handschuh & Decker 1994, "Application of fault detection techniques to spiral
+  bevel gear fatigue data", NASA TM-106467 (NA4*);
+* Decker 2002, "Crack detection for aerospace quality spur gears", NASA TM-2002-211492;
+* Lebold, McClintic, Campbell, Byington & Maynard 2000, "Review of vibration analysis methods
+  for gearbox diagnostics and prognostics", Proc. 54th MFPT (energy ratio, sideband level
+  factor, sideband index).
+
+Signal names follow those papers: the *TSA* (time-synchronous average), the *regular* signal
+(shaft orders, mesh harmonics and their first-order sidebands), the *difference* signal (TSA
+minus regular), the *residual* signal (TSA minus shaft orders and mesh harmonics only); see
+:mod:`epicycle.pipeline.residual`. Moments are population (biased) moments of the mean-removed
+signal, as in the cited definitions, so a Gaussian signal gives kurtosis/FM4 ≈ 3, M6A ≈ 15 and
+M8A ≈ 105.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from epicycle.core import FloatArray
+from epicycle.errors import SignalError
+
+
+def _samples(x: ArrayLike, what: str = "signal") -> FloatArray:
+    arr = np.asarray(x, dtype=np.float64).ravel()
+    if arr.size < 2:
+        raise SignalError(f"{what}: at least 2 samples are needed, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise SignalError(f"{what}: samples must be finite (remove gaps first)")
+    return arr
+
+
+def _central_moment(x: FloatArray, k: int) -> float:
+    d = x - x.mean()
+    d2 = d * d
+    # repeated products: float ** int goes through pow() and is several times slower
+    if k == 2:
+        return float(np.mean(d2))
+    if k == 3:
+        return float(np.mean(d2 * d))
+    if k == 4:
+        return float(np.mean(d2 * d2))
+    if k == 6:
+        return float(np.mean(d2 * d2 * d2))
+    if k == 8:
+        d4 = d2 * d2
+        return float(np.mean(d4 * d4))
+    return float(np.mean(d**k))
+
+
+def _normalised_moment(x: ArrayLike, k: int, what: str) -> float:
+    arr = _samples(x, what)
+    m2 = _central_moment(arr, 2)
+    if m2 <= 0.0:
+        return float("nan")
+    return _central_moment(arr, k) / m2 ** (k / 2)
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def rms(x: ArrayLike) -> float:
+    """Root-mean-square value, in the unit of ``x`` (mean not removed)."""
+    arr = _samples(x, "rms")
+    return float(np.sqrt(np.mean(arr**2)))
+
+
+def peak(x: ArrayLike) -> float:
+    """Peak value max |x|, in the unit of ``x``."""
+    return float(np.max(np.abs(_samples(x, "peak"))))
+
+
+def peak_to_peak(x: ArrayLike) -> float:
+    """Peak-to-peak value max(x) − min(x), in the unit of ``x``."""
+    arr = _samples(x, "peak_to_peak")
+    return float(arr.max() - arr.min())
+
+
+def crest_factor(x: ArrayLike) -> float:
+    """Crest factor peak/RMS (dimensionless; √2 for a sine); NaN for an all-zero signal."""
+    r = rms(x)
+    return peak(x) / r if r > 0 else float("nan")
+
+
+def skewness(x: ArrayLike) -> float:
+    """Skewness m3/m2^1.5 of the mean-removed signal (0 for symmetric distributions)."""
+    return _normalised_moment(x, 3, "skewness")
+
+
+def kurtosis(x: ArrayLike) -> float:
+    """Kurtosis m4/m2² of the mean-removed signal (3 for Gaussian, 1.5 for a sine; not excess)."""
+    return _normalised_moment(x, 4, "kurtosis")
+
+
+# --------------------------------------------------------------------------- gear metrics
+
+
+def harmonic_amplitudes(x: ArrayLike, orders: Sequence[int] | ArrayLike) -> FloatArray:
+    """Peak amplitudes of the given orders of one period ``x`` (FFT bins; unit of ``x``).
+
+    ``x`` holds exactly one period (one revolution) of a synchronous average, so order k is
+    FFT bin k and its peak amplitude is 2|X_k|/n (|X_0|/n for k = 0).
+    """
+    arr = _samples(x, "harmonic_amplitudes")
+    spec = np.fft.rfft(arr)
+    k = np.asarray(orders, dtype=int)
+    if np.any(k < 0) or np.any(k >= spec.size):
+        raise SignalError(f"harmonic_amplitudes: orders must lie in [0, {spec.size - 1}]")
+    amp = 2.0 * np.abs(spec[k]) / arr.size
+    amp[k == 0] /= 2.0
+    if arr.size % 2 == 0:
+        amp[k == arr.size // 2] /= 2.0
+    return np.asarray(amp, dtype=np.float64)
+
+
+def fm0(tsa: ArrayLike, mesh_order: int, *, sideband_step: int = 1, n_sidebands: int = 0) -> float:
+    """FM0 = peak-to-peak(TSA) / Σ_h P_h, P_h the amplitude of the h-th mesh harmonic.
+
+    Stewart 1977; Zakrajsek et al. 1993, eq. 1. A pure mesh tone gives exactly 2.
+
+    Parameters
+    ----------
+    tsa : array_like
+        One period of the time-synchronous average.
+    mesh_order : int
+        Mesh order of the averaged gear (teeth meshing per period).
+    sideband_step, n_sidebands : int
+        Planetary adaptation: P_h sums the multiples of ``sideband_step`` within
+        ``n_sidebands``·step of h·M (:func:`epicycle.pipeline.residual.regular_lines`). A ring
+        sensor sees a sequentially phased set's mesh energy at the planet-pass sidebands, the
+        mesh order itself being cancelled (McFadden & Smith 1985; SPEC §2), so the carrier TSA
+        uses step N and the healthy sidebands; the default is the classical definition.
+    """
+    from epicycle.pipeline.residual import regular_lines
+
+    arr = _samples(tsa, "fm0")
+    if mesh_order < 1 or sideband_step < 1:
+        raise SignalError(f"fm0: mesh_order and sideband_step must be >= 1, got {mesh_order}")
+    lines = regular_lines(mesh_order, sideband_step, n_sidebands, arr.size // 2 + 1)
+    total = float(np.sum(harmonic_amplitudes(arr, lines)))
+    return peak_to_peak(arr) / total if total > 0 else float("nan")
+
+
+def fm4(difference: ArrayLike) -> float:
+    """FM4: kurtosis of the difference signal (Stewart 1977), ≈ 3 for a healthy gear."""
+    return _normalised_moment(difference, 4, "fm4")
+
+
+def m6a(difference: ArrayLike) -> float:
+    """M6A: normalised sixth moment of the difference signal (Zakrajsek et al. 1993), ≈ 15."""
+    return _normalised_moment(difference, 6, "m6a")
+
+
+def m8a(difference: ArrayLike) -> float:
+    """M8A: normalised eighth moment of the difference signal (Zakrajsek et al. 1993), ≈ 105."""
+    return _normalised_moment(difference, 8, "m8a")
+
+
+def na4(residual: ArrayLike, baseline_variance: float) -> float:
+    """NA4 = N Σ(r − r̄)⁴ / (baseline variance)² of the residual signal r.
+
+    Zakrajsek et al. 1993: the denominator is the residual variance averaged over the records
+    so far, the current one included (see :class:`NA4Baseline`); with one record NA4 equals the
+    kurtosis of the residual.
+
+    Parameters
+    ----------
+    residual : array_like
+        Residual signal of the current record.
+    baseline_variance : float
+        Residual variance averaged over previous records and this one, unit².
+    """
+    arr = _samples(residual, "na4")
+    if not baseline_variance > 0:
+        return float("nan")
+    return _central_moment(arr, 4) / baseline_variance**2
+
+
+def residual_variance(x: ArrayLike) -> float:
+    """Population variance of the mean-removed signal, unit² (the NA4/NB4 building block)."""
+    return _central_moment(_samples(x, "variance"), 2)
+
+
+@dataclass
+class NA4Baseline:
+    """Running denominator of NA4/NB4 and the frozen one of NA4*.
+
+    ``update`` adds one record's variance and returns the running mean (NA4, Zakrajsek et al.
+    1993). The NA4* denominator (Zakrajsek, Handschuh & Decker 1994; Decker 2002) is the same
+    running mean while the gear is judged healthy, frozen as soon as a record's variance leaves
+    the band mean ± ``freeze_sigma`` standard deviations of the previous records (checked once
+    ``min_records`` records have been seen), so that damage does not inflate the reference.
+
+    State is plain numbers (JSON-serialisable via :meth:`to_dict`).
+    """
+
+    freeze_sigma: float = 3.0
+    min_records: int = 5
+    count: int = 0
+    total: float = 0.0
+    total_sq: float = 0.0
+    frozen_variance: float | None = None
+    history: list[float] = field(default_factory=list)
+
+    def update(self, variance: float) -> float:
+        """Add one record's residual variance; return the running mean variance."""
+        if self.frozen_variance is None and self._departs(variance):
+            self.frozen_variance = self.total / self.count
+        self.count += 1
+        self.total += variance
+        self.total_sq += variance**2
+        return self.total / self.count
+
+    def _departs(self, variance: float) -> bool:
+        if self.count < self.min_records:
+            return False
+        mean = self.total / self.count
+        sd = np.sqrt(max(self.total_sq / self.count - mean**2, 0.0))
+        return bool(abs(variance - mean) > self.freeze_sigma * max(sd, 1e-12 * abs(mean)))
+
+    @property
+    def mean_variance(self) -> float:
+        """Running mean of the variances seen so far (NaN before the first record)."""
+        return self.total / self.count if self.count else float("nan")
+
+    @property
+    def star_variance(self) -> float:
+        """NA4* denominator: the frozen healthy variance, else the running mean."""
+        return self.frozen_variance if self.frozen_variance is not None else self.mean_variance
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        """JSON-ready state."""
+        return {
+            "freeze_sigma": self.freeze_sigma,
+            "min_records": self.min_records,
+            "count": self.count,
+            "total": self.total,
+            "total_sq": self.total_sq,
+            "frozen_variance": self.frozen_variance,
+        }
+
+    @classmethod
+    def from_dict(cls, state: dict[str, float | int | None]) -> NA4Baseline:
+        """Rebuild from :meth:`to_dict` output."""
+        frozen = state.get("frozen_variance")
+        return cls(
+            freeze_sigma=float(state["freeze_sigma"] or 3.0),
+            min_records=int(state["min_records"] or 5),
+            count=int(state["count"] or 0),
+            total=float(state["total"] or 0.0),
+            total_sq=float(state["total_sq"] or 0.0),
+            frozen_variance=None if frozen is None else float(frozen),
+        )
+
+
+def nb4_envelope(
+    tsa: ArrayLike, mesh_order: int, half_band_orders: int | None = None
+) -> FloatArray:
+    """Envelope used by NB4: |Hilbert| of the TSA band-passed about the first mesh harmonic.
+
+    Zakrajsek et al. 1993: the band holds the mesh order and its sidebands; by default
+    ±⌊mesh_order/2⌋ orders, i.e. every sideband up to half-way to the neighbouring harmonics.
+    The band-pass is an ideal (FFT-bin) filter, exact for a periodic average.
+    """
+    arr = _samples(tsa, "nb4")
+    half = mesh_order // 2 if half_band_orders is None else half_band_orders
+    spec = np.fft.fft(arr - arr.mean())
+    k = np.fft.fftfreq(arr.size, 1.0 / arr.size)
+    analytic = np.where((k >= mesh_order - half) & (k <= mesh_order + half), 2.0 * spec, 0.0)
+    return np.asarray(np.abs(np.fft.ifft(analytic)), dtype=np.float64)
+
+
+def nb4(envelope: ArrayLike, baseline_variance: float) -> float:
+    """NB4 = N Σ(E − Ē)⁴ / (baseline envelope variance)² (Zakrajsek et al. 1993).
+
+    ``envelope`` from :func:`nb4_envelope`; ``baseline_variance`` the envelope variance
+    averaged over the records so far (:class:`NA4Baseline` on envelope variances).
+    """
+    return na4(envelope, baseline_variance)
+
+
+def energy_ratio(difference: ArrayLike, regular: ArrayLike) -> float:
+    """Energy ratio RMS(difference)/RMS(regular) (Swansson 1980; Lebold et al. 2000)."""
+    r = rms(regular)
+    return rms(difference) / r if r > 0 else float("nan")
+
+
+def first_sidebands(tsa: ArrayLike, mesh_order: int, sideband_step: int = 1) -> FloatArray:
+    """Amplitudes of the first-order sidebands c ± step about the dominant mesh line c.
+
+    c is the multiple of ``sideband_step`` nearest to the mesh order (the mesh order itself for
+    step 1; for a ring sensor on a sequentially phased set, the planet-pass line where the
+    mesh energy sits, SPEC §2).
+    """
+    c = sideband_step * round(mesh_order / sideband_step)
+    return harmonic_amplitudes(tsa, [c - sideband_step, c + sideband_step])
+
+
+def sideband_level_factor(tsa: ArrayLike, mesh_order: int, sideband_step: int = 1) -> float:
+    """SLF = (sum of the first-order sideband amplitudes about the mesh order) / RMS(TSA).
+
+    Lebold et al. 2000. ``sideband_step`` is the sideband spacing in orders (1 for a gear's own
+    average; the planet-pass order N for a planetary carrier average).
+    """
+    r = rms(tsa)
+    return float(np.sum(first_sidebands(tsa, mesh_order, sideband_step))) / r if r > 0 else np.nan
+
+
+def sideband_index(tsa: ArrayLike, mesh_order: int, sideband_step: int = 1) -> float:
+    """SI = mean amplitude of the two first-order sidebands about the mesh order (Lebold 2000)."""
+    return float(np.mean(first_sidebands(tsa, mesh_order, sideband_step)))
+
+
+def statistics(x: ArrayLike, prefix: str) -> dict[str, float]:
+    """RMS, peak, crest factor, skewness and kurtosis as ``{prefix}_{name}`` columns.
+
+    Same definitions as :func:`rms` … :func:`kurtosis`, computed in one pass over the data.
+    """
+    arr = _samples(x, prefix)
+    mean = float(arr.mean())
+    d = arr - mean
+    d2 = d * d
+    m2 = float(d2.mean())
+    r = float(np.sqrt(m2 + mean * mean))
+    pk = float(np.max(np.abs(arr)))
+    nan = float("nan")
+    return {
+        f"{prefix}_rms": r,
+        f"{prefix}_peak": pk,
+        f"{prefix}_crest_factor": pk / r if r > 0 else nan,
+        f"{prefix}_skewness": float(np.mean(d2 * d)) / m2**1.5 if m2 > 0 else nan,
+        f"{prefix}_kurtosis": float(np.mean(d2 * d2)) / m2**2 if m2 > 0 else nan,
+    }
+
+
+# --------------------------------------------------------------------------- generic descriptors
+
+#: Octave bands of the generic mode, as fractions of the Nyquist frequency (band 1 = top octave).
+OCTAVE_BANDS = 6
+
+
+def envelope(x: ArrayLike) -> FloatArray:
+    """Hilbert envelope |x + i·H(x)| of the mean-removed signal (Randall 2011, ch. 5)."""
+    from scipy.signal import hilbert
+
+    arr = _samples(x, "envelope")
+    return np.asarray(np.abs(hilbert(arr - arr.mean())), dtype=np.float64)
+
+
+def spectral_shape(x: ArrayLike, fs_hz: float, nperseg: int = 1024) -> dict[str, float]:
+    """Welch-PSD shape descriptors (Peeters 2004, CUIDADO audio features report).
+
+    Returns ``spectral_centroid_hz``, ``spectral_spread_hz``, ``spectral_flatness`` (geometric
+    over arithmetic mean, 1 = white) and ``band_energy_1`` … ``band_energy_6``, the fraction of
+    the power in octave bands of the Nyquist frequency [f_N/2^k, f_N/2^(k−1)) (band 6 reaches
+    down to 0 Hz).
+    """
+    from scipy.signal import welch
+
+    arr = _samples(x, "spectral_shape")
+    f, p = welch(arr - arr.mean(), fs=fs_hz, nperseg=min(nperseg, arr.size))
+    total = float(np.sum(p))
+    if total <= 0:
+        raise SignalError("spectral_shape: the signal has no power")
+    centroid = float(np.sum(f * p) / total)
+    out = {
+        "spectral_centroid_hz": centroid,
+        "spectral_spread_hz": float(np.sqrt(np.sum((f - centroid) ** 2 * p) / total)),
+        "spectral_flatness": float(np.exp(np.mean(np.log(p[1:] + 1e-300))) / np.mean(p[1:])),
+    }
+    nyquist = fs_hz / 2
+    for k in range(1, OCTAVE_BANDS + 1):
+        lo = 0.0 if k == OCTAVE_BANDS else nyquist / 2**k
+        hi = nyquist / 2 ** (k - 1)
+        inside = (f >= lo) & ((f < hi) if k > 1 else (f <= hi))
+        out[f"band_energy_{k}"] = float(np.sum(p[inside]) / total)
+    return out
+
+
+def spectral_kurtosis(x: ArrayLike, fs_hz: float, nperseg: int = 256) -> tuple[float, float]:
+    """Maximum over frequency of the STFT spectral kurtosis, and its frequency (Hz).
+
+    SK(f) = ⟨|X(t, f)|⁴⟩ / ⟨|X(t, f)|²⟩² − 2 (Antoni 2006, "The spectral kurtosis: a useful
+    tool for characterising non-stationary signals", MSSP 20): 0 for stationary Gaussian noise,
+    large in bands that carry impulses. DC and Nyquist bins are left out.
+    """
+    from scipy.signal import stft
+
+    arr = _samples(x, "spectral_kurtosis")
+    seg = min(nperseg, arr.size)
+    f, _, z = stft(arr - arr.mean(), fs=fs_hz, nperseg=seg, noverlap=3 * seg // 4)
+    p = np.abs(z[1:-1]) ** 2
+    m2 = np.mean(p, axis=1)
+    ok = m2 > 0
+    if not ok.any():
+        return float("nan"), float("nan")
+    sk = np.full(m2.size, -np.inf)
+    sk[ok] = np.mean(p[ok] ** 2, axis=1) / m2[ok] ** 2 - 2.0
+    best = int(np.argmax(sk))
+    return float(sk[best]), float(f[1:-1][best])
+
+
+def generic_descriptors(x: ArrayLike, fs_hz: float) -> dict[str, float]:
+    """Indicators that need no kinematics: raw statistics, spectral shape, SK, envelope shape."""
+    arr = _samples(x, "generic_descriptors")
+    env = envelope(arr)
+    sk, sk_f = spectral_kurtosis(arr, fs_hz)
+    out = statistics(arr, "raw")
+    out.update(spectral_shape(arr, fs_hz))
+    out["spectral_kurtosis_max"] = sk
+    out["spectral_kurtosis_hz"] = sk_f
+    out["envelope_kurtosis"] = kurtosis(env)
+    out["envelope_crest_factor"] = crest_factor(env)
+    return out
