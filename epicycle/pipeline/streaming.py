@@ -40,7 +40,17 @@ import numpy as np
 from epicycle.config import GearboxConfig
 from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
-from epicycle.pipeline import indicators as ind
+
+# named imports: the package attribute ``epicycle.pipeline.indicators`` is the function
+from epicycle.pipeline.indicators import (
+    IndicatorState,
+    PlanetaryContext,
+    default_report_shaft,
+    generic_row,
+    primary_channel,
+    window_row,
+    window_span_s,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -142,7 +152,7 @@ class StreamState:
     angle_start_index: int = 0
     next_window_rev: int | None = None
     qualities: list[tuple[float, float, float]] = field(default_factory=list)
-    indicator: ind.IndicatorState = field(default_factory=ind.IndicatorState)
+    indicator: IndicatorState = field(default_factory=IndicatorState)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready state (no pickling)."""
@@ -173,7 +183,7 @@ class StreamState:
             angle_start_index=int(d["angle_start_index"]),
             next_window_rev=d["next_window_rev"],
             qualities=[(float(a), float(b), float(c)) for a, b, c in d["qualities"]],
-            indicator=ind.IndicatorState.from_dict(d["indicator"]),
+            indicator=IndicatorState.from_dict(d["indicator"]),
         )
 
 
@@ -231,7 +241,7 @@ class IndicatorStream:
         self.settings = settings
         self.channel = channel
         self.state = state if state is not None else StreamState()
-        self._ctx: ind.PlanetaryContext | None = None
+        self._ctx: PlanetaryContext | None = None
 
     # ------------------------------------------------------------------ public
 
@@ -268,7 +278,7 @@ class IndicatorStream:
     def _append(self, block: Recording) -> None:
         st = self.state
         if self.channel is None:
-            self.channel = ind.primary_channel(block, self.cfg)
+            self.channel = primary_channel(block, self.cfg)
         for ch in block.channels.values():
             buf = st.buffers.get(ch.name)
             if buf is None:
@@ -307,11 +317,11 @@ class IndicatorStream:
 
     # ------------------------------------------------------------------ tracking
 
-    def _context(self, speed_source: str = "tacho") -> ind.PlanetaryContext:
+    def _context(self, speed_source: str = "tacho") -> PlanetaryContext:
         if self._ctx is None:
             if self.channel is None:
                 raise SignalError("IndicatorStream: no accelerometer channel known yet")
-            self._ctx = ind.PlanetaryContext.from_config(self.cfg, self.channel, speed_source)
+            self._ctx = PlanetaryContext.from_config(self.cfg, self.channel, speed_source)
         return self._ctx
 
     def _segment_recording(self, final: bool) -> tuple[Recording, float, float]:
@@ -433,17 +443,17 @@ class IndicatorStream:
     def _row(self, win: AngleSignal) -> dict[str, float | str]:
         st = self.state
         ctx = self._context()
-        t0, t1 = ind.window_span_s(win)
+        t0, t1 = window_span_s(win)
         torque = next((b for b in st.buffers.values() if b.quantity == "torque"), None)
         quality = min((q for lo, hi, q in st.qualities if hi > t0 and lo < t1), default=0.0)
-        return ind.window_row(
+        return window_row(
             win,
             ctx,
             st.indicator,
             raw=st.buffers[ctx.channel].channel(t0, t1).samples,
             torque=None if torque is None else torque.channel(t0, t1),
             speed_quality=quality,
-            report_shaft=ind.default_report_shaft(self.cfg),
+            report_shaft=default_report_shaft(self.cfg),
         )
 
 
@@ -475,7 +485,7 @@ class GenericStream:
         rows = []
         while buf.samples.size >= n:  # windows start at multiples of n samples from the origin
             t0 = buf.origin_s + buf.start_index / buf.fs_hz
-            row = ind.generic_row(buf.samples[:n], buf.fs_hz, t0)
+            row = generic_row(buf.samples[:n], buf.fs_hz, t0)
             if row is not None:
                 rows.append(row)
             buf.samples, buf.start_index = buf.samples[n:], buf.start_index + n

@@ -1,0 +1,844 @@
+"""Non-linear torsional model of a planetary set or of the back-to-back bench (SPEC §3).
+
+Degrees of freedom: rotations (rad) of carrier, ring, sun and the N planets of each set — 3 + N
+for one set, 12 for the bench (reaction set, then test set). The suns share the sun shaft and
+the carriers the hollow carrier shaft (torsional springs); rings are restrained to ground (test
+ring by the load arm, reaction ring bolted); the motor drives the reaction sun through an
+elastic coupling; the load torque acts on the test ring (bench) or on the output member (one
+set). Carrier inertia includes the planets' orbital inertia N·m_p·r_c² (Lin & Parker 1999,
+J. Vib. Acoust. 121, torsional model).
+
+Meshes act along their lines of action: the mesh deflection (dynamic transmission error) is
+δ_sp = r_bs(θ_s − θ_c) + r_bp(θ_p − θ_c) and δ_rp = r_br(θ_r − θ_c) − r_bp(θ_p − θ_c), each
+oriented so that the flanks loaded by the static torque path are its front flanks. The mesh
+force is the tooth stiffness k_t(u) of the potential-energy model (pairs in parallel, no
+contact term) in series with the Palmgren contact of length n(u)·W (it doubles with two pairs):
+δ = F/k_t + A(n·W)·F^0.925; no force inside the backlash [−b, 0], the back flanks beyond −b
+(:mod:`epicycle.models.hertz`). Defects change k_t and the contact width while the damaged
+tooth is in contact (:mod:`epicycle.models.crack_spall`). Mesh positions follow the nominal
+kinematics of the input angle (the vibration is micro-radians against 2π/Z).
+
+The equations M q̈ + C q̇ + K q + Σ g_m F_m(g_m·q, t) = T(t) are written for the vibration q about
+the nominal rigid-body motion θ = r·θ_in(t) + q (so the rigid-body inertia torques −M r θ̈_in drive
+the system, and damping acts on q̇ only). Time integration: Newmark average acceleration (β = 1/4, γ
+= 1/2) with full Newton–Raphson iterations per step on the residual (Newmark 1959; Bathe, *Finite
+Element Procedures*, 2014, §9.5 and §8.4): converged when ‖R‖₂ ≤ rtol·(‖T‖₂ + Σ|F_m|·‖g_m‖₂)
+(external and mesh torque levels; kernel in :mod:`epicycle.models.nr_newmark`); a step that does not
+converge within ``max_iter`` raises :class:`~epicycle.errors.ModelError` naming the step and time.
+Damping: Rayleigh from ``[lpm.damping]`` when both frequencies are given, else modal damping with
+ratios graded log-linearly from ``ratio_low`` (lowest mode) to ``ratio_high`` (highest). The step
+kernel is compiled with numba when it is installed (pure Python otherwise).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from epicycle.config import GearboxConfig, LpmBody, LpmSection
+from epicycle.core import Channel, Recording, SensorInfo
+from epicycle.errors import ConfigError, ModelError
+from epicycle.kinematics import GearTrain
+from epicycle.models.crack_spall import PRESETS, Defect, Spall, damaged_role, parse_defect
+from epicycle.models.geometry import PlanetaryGeometry, geometry_from_config
+from epicycle.models.hertz import FORCE_EXPONENT, palmgren_coefficient
+from epicycle.models.motor import REGIMES, Drive, Motor, scenario_drive
+from epicycle.models.nr_newmark import mesh_law, newmark_nr
+from epicycle.models.tooth_stiffness import Material, PairTerms, ToothMeshStiffness, pair_terms
+
+FloatArray = NDArray[np.float64]
+__all__ = [
+    "FAULTS",
+    "PRESETS",
+    "REGIMES",
+    "Drive",
+    "NonlinearOptions",
+    "NonlinearResult",
+    "TorsionalModel",
+    "integrate_nonlinear",
+    "parse_defect",
+    "scenario_drive",
+    "simulate_nonlinear",
+    "torsional_model",
+]
+
+#: Backlash along the line of action (m) when none is given (≈ 0.025·m for m = 4.23 mm).
+DEFAULT_BACKLASH_M = 1e-4
+#: Ground spring standing in for a rigidly held member (N·m/rad).
+RIGID_NM_PER_RAD = 1e10
+#: Motor coupling stiffness when no bench sun shaft gives one (N·m/rad).
+DEFAULT_COUPLING_NM_PER_RAD = 5e4
+
+
+# --------------------------------------------------------------------------- model
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """One mesh of the torsional model: δ = Σ coef·θ[dofs] (m along the line of action)."""
+
+    name: str
+    kind: Literal["sun_planet", "ring_planet"]
+    set_name: str
+    planet: int
+    planet_angle_rad: float
+    dofs: tuple[int, int, int]
+    coef: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class TorsionalModel:
+    """Inertias, constant springs, meshes and nominal kinematics of the torsional model."""
+
+    dof_names: tuple[str, ...]
+    inertia_kgm2: FloatArray
+    stiffness: FloatArray
+    meshes: tuple[MeshSpec, ...]
+    rigid: FloatArray
+    input_dof: int
+    load_dof: int
+    coupling_nm_per_rad: float
+    shaft_dofs: tuple[int, int] | None
+    geometry: PlanetaryGeometry
+    sun_stiffness: ToothMeshStiffness
+    ring_stiffness: ToothMeshStiffness
+    train: GearTrain
+    ring_mass_kg: float
+    ring_radius_m: float
+    notes: tuple[str, ...] = field(default=())
+
+    def dof(self, name: str) -> int:
+        """Index of DOF ``name`` (e.g. ``"test.ring"``)."""
+        return self.dof_names.index(name)
+
+    def mesh_matrix(self) -> FloatArray:
+        """G (meshes × DOFs): mesh deflections δ = G·θ."""
+        g = np.zeros((len(self.meshes), self.inertia_kgm2.size))
+        for i, m in enumerate(self.meshes):
+            for d, c in zip(m.dofs, m.coef, strict=True):
+                g[i, d] += c
+        return g
+
+
+def _body(lpm: LpmSection, name: str, set_name: str) -> LpmBody:
+    base: LpmBody = getattr(lpm, name)
+    if lpm.bench is None:
+        return base
+    override = getattr(getattr(lpm.bench, set_name), name)
+    if override is None:
+        return base
+    return base.model_copy(update=override.model_dump(exclude_none=True))
+
+
+def _set_angles(cfg: GearboxConfig, set_name: str) -> list[float]:
+    gb, lpm = cfg.gearbox, cfg.lpm
+    if gb is None or lpm is None:
+        raise ModelError("lpm: the torsional model needs [gearbox] and [lpm] sections")
+    given = gb.planet_angles_deg
+    if lpm.bench is not None and set_name == "reaction":
+        given = lpm.bench.reaction.planet_angles_deg or given
+    if given is None:
+        return [2 * math.pi * k / gb.planets for k in range(gb.planets)]
+    return [math.radians(a) for a in given]
+
+
+def _mesh_specs(
+    geo: PlanetaryGeometry, set_name: str, base: int, angles: list[float]
+) -> list[MeshSpec]:
+    rbs = geo.sun_planet.driver.base_radius_m
+    rbp = geo.sun_planet.driven.base_radius_m
+    rbr = geo.ring_planet.driven.base_radius_m
+    carrier, ring, sun = base, base + 1, base + 2
+    out = []
+    for n, angle in enumerate(angles):
+        p = base + 3 + n
+        out.append(
+            MeshSpec(
+                f"{set_name}.sun_planet{n + 1}",
+                "sun_planet",
+                set_name,
+                n,
+                angle,
+                (sun, carrier, p),
+                (rbs, -(rbs + rbp), rbp),
+            )
+        )
+        out.append(
+            MeshSpec(
+                f"{set_name}.ring_planet{n + 1}",
+                "ring_planet",
+                set_name,
+                n,
+                angle,
+                (ring, carrier, p),
+                (rbr, -(rbr - rbp), -rbp),
+            )
+        )
+    return out
+
+
+def _set_inertias(lpm: LpmSection, set_name: str, n_planets: int) -> list[float]:
+    c, r, s, p = (_body(lpm, b, set_name) for b in ("carrier", "ring", "sun", "planet"))
+    carrier = c.inertia_kgm2 + n_planets * p.mass_kg * c.radius_m**2
+    return [carrier, r.inertia_kgm2, s.inertia_kgm2] + [p.inertia_kgm2] * n_planets
+
+
+def _ground_stiffness(lpm: LpmSection, set_name: str, member: str) -> float:
+    k = _body(lpm, member, set_name).torsional_stiffness_nm_per_rad
+    if lpm.bench is not None and set_name == "test" and member == "ring":
+        k = lpm.bench.test_ring_torsional_stiffness_nm_per_rad
+    return k if k > 0 else RIGID_NM_PER_RAD
+
+
+def _add_spring(k: FloatArray, i: int, j: int | None, value: float) -> None:
+    k[i, i] += value
+    if j is not None:
+        k[j, j] += value
+        k[i, j] -= value
+        k[j, i] -= value
+
+
+def _rigid_vector(
+    model_g: FloatArray, grounded: list[int], ties: list[tuple[int, int]], input_dof: int, n: int
+) -> FloatArray:
+    rows = [*model_g]
+    for i in grounded:
+        rows.append(np.eye(n)[i])
+    for i, j in ties:
+        rows.append(np.eye(n)[i] - np.eye(n)[j])
+    rows.append(np.eye(n)[input_dof])
+    a = np.array(rows)
+    b = np.zeros(len(rows))
+    b[-1] = 1.0
+    r, *_ = np.linalg.lstsq(a, b, rcond=None)
+    if np.linalg.norm(a @ r - b) > 1e-8:
+        raise ModelError("lpm: the torsional model has no consistent rigid-body motion")
+    return np.asarray(r)
+
+
+def torsional_model(
+    cfg: GearboxConfig, *, coupling_nm_per_rad: float | None = None
+) -> TorsionalModel:
+    """Build the torsional model from ``[lpm]`` and ``[gearbox.geometry]`` (bench if present).
+
+    Raises
+    ------
+    ModelError
+        Without ``[lpm]``/``[gearbox.geometry]``, or for a fixed/input member layout other
+        than ring fixed (bench: sun input).
+    """
+    if cfg.lpm is None or cfg.gearbox is None:
+        raise ModelError("lpm: the non-linear model needs [gearbox] and [lpm] sections")
+    lpm, gb = cfg.lpm, cfg.gearbox
+    if gb.fixed != "ring":
+        raise ModelError(
+            f"gearbox.fixed: the torsional model supports a fixed ring, got {gb.fixed}"
+        )
+    geo = geometry_from_config(cfg)
+    sets = ("reaction", "test") if lpm.bench is not None else ("test",)
+    size = 3 + gb.planets
+    names: list[str] = []
+    inertia: list[float] = []
+    meshes: list[MeshSpec] = []
+    for k, set_name in enumerate(sets):
+        names += [f"{set_name}.{b}" for b in ("carrier", "ring", "sun")]
+        names += [f"{set_name}.planet{n + 1}" for n in range(gb.planets)]
+        inertia += _set_inertias(lpm, set_name, gb.planets)
+        meshes += _mesh_specs(geo, set_name, k * size, _set_angles(cfg, set_name))
+    n = len(names)
+    k_mat = np.zeros((n, n))
+    for k, set_name in enumerate(sets):
+        _add_spring(k_mat, k * size + 1, None, _ground_stiffness(lpm, set_name, "ring"))
+    ties: list[tuple[int, int]] = []
+    if lpm.bench is not None:
+        _add_spring(k_mat, 2, size + 2, lpm.bench.sun_shaft.torsional_stiffness_nm_per_rad)
+        _add_spring(k_mat, 0, size, lpm.bench.carrier_shaft.torsional_stiffness_nm_per_rad)
+        ties = [(2, size + 2), (0, size)]
+    coupling = coupling_nm_per_rad or (
+        lpm.bench.sun_shaft.torsional_stiffness_nm_per_rad
+        if lpm.bench is not None
+        else DEFAULT_COUPLING_NM_PER_RAD
+    )
+    _add_spring(k_mat, 2, None, coupling)
+    material = Material(geo.youngs_modulus_pa, geo.poisson_ratio)
+    load_dof = size + 1 if lpm.bench is not None else 0  # test ring (arm) / output carrier
+    spec = TorsionalModel(
+        tuple(names),
+        np.array(inertia),
+        k_mat,
+        tuple(meshes),
+        np.zeros(n),
+        2,
+        load_dof,
+        coupling,
+        (2, size + 2) if lpm.bench is not None else None,
+        geo,
+        ToothMeshStiffness(geo.sun_planet, material),
+        ToothMeshStiffness(geo.ring_planet, material),
+        GearTrain.from_config(cfg),
+        _body(lpm, "ring", sets[-1]).mass_kg,
+        _body(lpm, "ring", sets[-1]).radius_m,
+        geo.notes,
+    )
+    grounded = [k * size + 1 for k in range(len(sets))]
+    rigid = _rigid_vector(spec.mesh_matrix(), grounded, ties, 2, n)
+    return replace(spec, rigid=rigid)
+
+
+# --------------------------------------------------------------------------- linear parts
+
+
+def mean_stiffness_matrix(model: TorsionalModel, load_n: float = 3000.0) -> FloatArray:
+    """Constant springs + mean mesh stiffnesses (secant at mesh force ``load_n``), N·m/rad."""
+    g = model.mesh_matrix()
+    means = {
+        "sun_planet": model.sun_stiffness.mean(load_n),
+        "ring_planet": model.ring_stiffness.mean(load_n),
+    }
+    k = np.array([means[m.kind] for m in model.meshes])
+    return np.asarray(model.stiffness + g.T @ (k[:, None] * g))
+
+
+def damping_matrix(model: TorsionalModel, lpm: LpmSection, stiffness: FloatArray) -> FloatArray:
+    """Rayleigh (both frequencies configured) or graded modal damping, see the module doc."""
+    from scipy.linalg import eigh
+
+    mass = np.diag(model.inertia_kgm2)
+    w2, phi = eigh(stiffness, mass)
+    omega = np.sqrt(np.maximum(w2, 0.0))
+    d = lpm.damping
+    if d.frequency_low_hz is not None and d.frequency_high_hz is not None:
+        w1, w2_ = 2 * math.pi * d.frequency_low_hz, 2 * math.pi * d.frequency_high_hz
+        z1, z2 = d.ratio_low, d.ratio_high
+        alpha = 2 * w1 * w2_ * (z1 * w2_ - z2 * w1) / (w2_**2 - w1**2)
+        beta = 2 * (z2 * w2_ - z1 * w1) / (w2_**2 - w1**2)
+        return np.asarray(alpha * mass + beta * stiffness)
+    grade = np.log(omega / omega[0]) / np.log(omega[-1] / omega[0])
+    zeta = d.ratio_low + (d.ratio_high - d.ratio_low) * grade
+    modal = mass @ phi
+    return np.asarray(modal @ np.diag(2.0 * zeta * omega) @ modal.T)
+
+
+def natural_frequencies_hz(model: TorsionalModel, load_n: float = 3000.0) -> FloatArray:
+    """Natural frequencies of the mean-stiffness torsional system (Hz), ascending."""
+    from scipy.linalg import eigh
+
+    w2 = eigh(mean_stiffness_matrix(model, load_n), np.diag(model.inertia_kgm2), eigvals_only=True)
+    return np.asarray(np.sqrt(np.maximum(w2, 0.0)) / (2 * math.pi))
+
+
+# --------------------------------------------------------------------------- scenario tables
+
+
+@dataclass(frozen=True)
+class NonlinearOptions:
+    """Switches of the non-linear model (all on by default).
+
+    ``hertz=False`` replaces the Palmgren contact by its secant stiffness at the nominal mesh
+    force (a linear time-varying mesh); ``contact_loss=False`` makes the meshes bilateral (no
+    backlash); with both off the model is the linear time-varying torsional model.
+    """
+
+    hertz: bool = True
+    contact_loss: bool = True
+    backlash_m: float = DEFAULT_BACKLASH_M
+    rtol: float = 1e-8
+    max_iter: int = 30
+    trace_step: int = -1
+
+
+def _defect_cycles(
+    model: TorsionalModel, spec: MeshSpec, defect: Defect, cycles: FloatArray, phase: float
+) -> FloatArray | None:
+    """Mesh cycles of the damaged tooth (mod its tooth count) at one mesh, or None."""
+    role = damaged_role(defect, spec.kind)
+    if role is None or spec.set_name != "test":
+        return None
+    if defect.gear == "planet" and spec.planet != 0:
+        return None
+    st = model.train.stage
+    teeth = {"sun": st.sun_teeth, "planet": st.planet_teeth, "ring": st.ring_teeth}[defect.gear]
+    offset = 0.0
+    if defect.gear == "planet" and spec.kind == "ring_planet":
+        # the damaged planet tooth meets the ring about half a planet turn after the sun
+        offset = float(teeth // 2)
+    return np.asarray(np.mod(cycles + phase - offset, teeth))
+
+
+def _damaged_terms(stiffness: ToothMeshStiffness, defect: Defect, role: str) -> PairTerms:
+    damage = (defect, None) if role == "driver" else (None, defect)
+    path = stiffness.terms.path_m
+    return pair_terms(stiffness.mesh, path, stiffness.material, stiffness.profiles, damage)
+
+
+#: Samples per mesh cycle of the periodic healthy stiffness tables (a jump is smeared over
+#: 1/8192 cycle, far below one time step at any realistic mesh frequency and sample rate).
+TABLE_SAMPLES = 8192
+
+
+def _periodic_table(stiffness: ToothMeshStiffness) -> FloatArray:
+    """Healthy tooth stiffness (no contact term) over one mesh cycle, TABLE_SAMPLES points."""
+    return stiffness.tooth_stiffness(np.arange(TABLE_SAMPLES) / TABLE_SAMPLES)
+
+
+def _mesh_table(
+    model: TorsionalModel,
+    spec: MeshSpec,
+    cycles: FloatArray,
+    phase: float,
+    defects: tuple[Defect, ...],
+    table: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Tooth stiffness k_t (N/m) and contact length (m) of one mesh at every step.
+
+    Healthy meshes read the periodic table; a defect adds (damaged − healthy) stiffness of the
+    damaged tooth's pair while it is in contact and scales that pair's contact width.
+    """
+    stiff = model.sun_stiffness if spec.kind == "sun_planet" else model.ring_stiffness
+    frac = np.mod(cycles + phase, 1.0)
+    grid = np.arange(TABLE_SAMPLES) / TABLE_SAMPLES
+    kt = np.interp(frac, grid, table, period=1.0)
+    count = np.floor(stiff.mesh.contact_ratio - frac) + 1.0
+    path = stiff.terms.path_m
+    with np.errstate(divide="ignore"):
+        healthy = 1.0 / stiff.terms.tooth_compliance
+    for defect in defects:
+        ud = _defect_cycles(model, spec, defect, cycles, phase)
+        if ud is None:
+            continue
+        terms = _damaged_terms(stiff, defect, str(damaged_role(defect, spec.kind)))
+        rows = np.flatnonzero(ud <= stiff.mesh.contact_ratio)
+        s = ud[rows] * stiff.mesh.base_pitch_m
+        with np.errstate(divide="ignore"):
+            damaged = 1.0 / terms.tooth_compliance  # a lost contact has zero stiffness
+        kt[rows] += np.interp(s, path, damaged) - np.interp(s, path, healthy)
+        count[rows] += np.interp(s, path, terms.width_fraction) - 1.0
+    return np.maximum(kt, 0.0), stiff.mesh.driver.face_width_m * np.maximum(count, 0.0)
+
+
+def _phases(model: TorsionalModel, spec: MeshSpec) -> float:
+    st = model.train.stage
+    turns = spec.planet_angle_rad / (2 * math.pi)
+    return -st.sun_teeth * turns if spec.kind == "sun_planet" else st.ring_teeth * turns
+
+
+def mesh_tables(
+    model: TorsionalModel,
+    drive: Drive,
+    defects: tuple[Defect, ...],
+    options: NonlinearOptions,
+    nominal_force_n: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Per-step tooth stiffness (or linear secant stiffness) and Palmgren coefficient per mesh."""
+    cycles = model.train.event_rates()["gmf"] * drive.angle_rad / (2 * math.pi)
+    steps, nm = cycles.size, len(model.meshes)
+    kt, coeff = np.zeros((steps, nm)), np.zeros((steps, nm))
+    tables = {
+        "sun_planet": _periodic_table(model.sun_stiffness),
+        "ring_planet": _periodic_table(model.ring_stiffness),
+    }
+    for m, spec in enumerate(model.meshes):
+        phase = _phases(model, spec)
+        k, length = _mesh_table(model, spec, cycles, phase, defects, tables[spec.kind])
+        a = np.where(length > 0, palmgren_coefficient(np.maximum(length, 1e-12)), 0.0)
+        if options.hertz:
+            kt[:, m], coeff[:, m] = k, a
+            continue
+        f = max(abs(float(nominal_force_n[m])), 1.0)
+        with np.errstate(divide="ignore"):
+            kt[:, m] = np.where(k > 0, f / (f / np.where(k > 0, k, 1.0) + a * f**FORCE_EXPONENT), 0)
+    return kt, coeff
+
+
+# --------------------------------------------------------------------------- integration
+
+
+@dataclass(frozen=True)
+class NonlinearResult:
+    """Time histories of the non-linear torsional model.
+
+    ``acceleration_rad_s2`` is the absolute angular acceleration of every DOF (rigid-body part
+    included); ``static_rad`` the static deflection at t = 0 and ``vibration_rad`` the
+    rotations about the nominal rigid-body motion; ``transmission_error_m`` the mesh
+    deflections along the lines of action (front flanks positive); ``mesh_force_n`` the
+    dynamic mesh forces; ``iterations`` the Newton corrections per step; ``trace`` the
+    iterates and residual norms of ``NonlinearOptions.trace_step``; ``tooth_stiffness_n_per_m``
+    and ``palmgren_coefficient`` the per-step mesh laws (with ``hertz=False``: the linear
+    secant stiffness and 0);
+    ``load_scale`` the torque on the load DOF per N·m of ``Drive.load_nm``.
+    """
+
+    model: TorsionalModel
+    drive: Drive
+    static_rad: FloatArray
+    vibration_rad: FloatArray
+    acceleration_rad_s2: FloatArray
+    transmission_error_m: FloatArray
+    mesh_force_n: FloatArray
+    iterations: NDArray[np.int64]
+    trace: FloatArray
+    tooth_stiffness_n_per_m: FloatArray
+    palmgren_coefficient: FloatArray
+    load_scale: float
+
+    @property
+    def mesh_names(self) -> list[str]:
+        """Mesh names in column order."""
+        return [m.name for m in self.model.meshes]
+
+
+def _oriented(
+    model: TorsionalModel,
+    stiffness: FloatArray,
+    unit_load: FloatArray,
+) -> tuple[TorsionalModel, float, FloatArray]:
+    """Load scale and mesh orientations such that the static mesh forces are positive.
+
+    Returns the re-oriented model, the factor applied to ``load_nm`` to get the torque on the
+    load DOF, and the static mesh forces per N·m of ``load_nm`` (mean stiffness). On the bench
+    the arm's restraint spring shares a torque applied to the test ring with the loop; the
+    factor makes the torque carried by the test ring's meshes equal ``load_nm`` (the arm
+    torque of the masses, the restraint acting as a preloaded spring).
+    """
+    static = np.linalg.solve(stiffness, unit_load)
+    delta = model.mesh_matrix() @ static
+    means = {
+        "sun_planet": model.sun_stiffness.mean(3000.0),
+        "ring_planet": model.ring_stiffness.mean(3000.0),
+    }
+    forces = delta * np.array([means[m.kind] for m in model.meshes])
+    test = [i for i, m in enumerate(model.meshes) if m.set_name == "test"]
+    scale = 1.0 if np.mean(delta[test]) >= 0 else -1.0
+    if len(test) < len(model.meshes):
+        ring = [i for i in test if model.meshes[i].kind == "ring_planet"]
+        rb_ring = model.geometry.ring_planet.driven.base_radius_m
+        scale = 1.0 / float(np.sum(forces[ring]) * rb_ring)
+    flips = np.where(scale * delta >= 0, 1.0, -1.0)
+    meshes = tuple(
+        replace(m, coef=(f * m.coef[0], f * m.coef[1], f * m.coef[2]))
+        for m, f in zip(model.meshes, flips, strict=True)
+    )
+    return replace(model, meshes=meshes), scale, np.abs(scale * forces)
+
+
+def _rhs(model: TorsionalModel, drive: Drive, sign: float) -> FloatArray:
+    rhs = -np.outer(drive.acceleration_rad_s2, model.inertia_kgm2 * model.rigid)
+    rhs[:, model.load_dof] += sign * drive.load_nm
+    return np.asarray(rhs)
+
+
+def _static(
+    model: TorsionalModel,
+    kt: FloatArray,
+    coeff: FloatArray,
+    rhs0: FloatArray,
+    options: NonlinearOptions,
+) -> FloatArray:
+    """Static equilibrium K q + Σ g F(g·q) = T at the first step (Newton–Raphson)."""
+    g = model.mesh_matrix()
+    q = np.linalg.solve(model.stiffness + g.T @ (kt[0][:, None] * g), rhs0)
+    forces = np.zeros(len(model.meshes))
+    for _ in range(50):
+        slopes = np.zeros_like(forces)
+        for m, d in enumerate(g @ q):
+            forces[m], slopes[m] = mesh_law(
+                float(d), kt[0, m], coeff[0, m], options.backlash_m, forces[m], options.contact_loss
+            )
+        r = model.stiffness @ q + g.T @ forces - rhs0
+        if np.linalg.norm(r) <= 1e-10 * (np.linalg.norm(rhs0) + 1.0):
+            return q
+        q = q - np.linalg.solve(model.stiffness + g.T @ (slopes[:, None] * g), r)
+    raise ModelError("nonlinear model: no static equilibrium at t = 0 (check load and stiffness)")
+
+
+def integrate_nonlinear(
+    model: TorsionalModel,
+    lpm: LpmSection,
+    drive: Drive,
+    *,
+    defects: tuple[Defect, ...] = (),
+    options: NonlinearOptions | None = None,
+) -> NonlinearResult:
+    """Newmark (average acceleration) + Newton–Raphson integration over the drive's steps.
+
+    Raises
+    ------
+    ModelError
+        When a step does not converge (message names the step and time).
+    """
+    opts = options or NonlinearOptions()
+    h = float(drive.time_s[1] - drive.time_s[0])
+    kmean = mean_stiffness_matrix(model)
+    unit = np.zeros(model.inertia_kgm2.size)
+    unit[model.load_dof] = 1.0
+    model, sign, per_nm = _oriented(model, kmean, unit)
+    nominal = per_nm * float(np.mean(np.abs(drive.load_nm)))
+    kt, coeff = mesh_tables(model, drive, defects, opts, nominal)
+    if not opts.hertz:
+        coeff = np.zeros_like(coeff)
+    cmat = damping_matrix(model, lpm, kmean)
+    rhs = _rhs(model, drive, sign)
+    state = np.zeros((3, model.inertia_kgm2.size))
+    state[0] = _static(model, kt, coeff, rhs[0], opts)
+    khat = 4.0 / h**2 * np.diag(model.inertia_kgm2) + 2.0 / h * cmat + model.stiffness
+    result = _run_kernel(model, drive, khat, cmat, h, rhs, kt, coeff, state, opts)
+    return replace(result, tooth_stiffness_n_per_m=kt, palmgren_coefficient=coeff, load_scale=sign)
+
+
+def _run_kernel(
+    model: TorsionalModel,
+    drive: Drive,
+    khat: FloatArray,
+    cmat: FloatArray,
+    h: float,
+    rhs: FloatArray,
+    kt: FloatArray,
+    coeff: FloatArray,
+    state: FloatArray,
+    opts: NonlinearOptions,
+) -> NonlinearResult:
+    steps, n, nm = rhs.shape[0], rhs.shape[1], len(model.meshes)
+    idx = np.array([m.dofs for m in model.meshes], dtype=np.int64)
+    coef = np.array([m.coef for m in model.meshes], dtype=np.float64)
+    disp, acc = np.zeros((steps, n)), np.zeros((steps, n))
+    force, delta = np.zeros((steps, nm)), np.zeros((steps, nm))
+    iters = np.zeros(steps, dtype=np.int64)
+    trace = np.full((opts.max_iter + 1, n + 1), np.nan)
+    backlash = np.full(nm, opts.backlash_m)
+    q0 = state[0].copy()
+    status = newmark_nr(
+        khat,
+        cmat,
+        model.inertia_kgm2,
+        h,
+        rhs,
+        idx,
+        coef,
+        kt,
+        coeff,
+        backlash,
+        opts.contact_loss,
+        state,
+        opts.rtol,
+        opts.max_iter,
+        disp,
+        acc,
+        force,
+        delta,
+        iters,
+        opts.trace_step,
+        trace,
+    )
+    if status:
+        step = status - 1
+        raise ModelError(
+            f"nonlinear model: Newton–Raphson did not converge at step {step} "
+            f"(t = {drive.time_s[step]:.6f} s) within {opts.max_iter} iterations"
+        )
+    absolute = acc + np.outer(drive.acceleration_rad_s2, model.rigid)
+    empty = np.zeros((0, nm))
+    return NonlinearResult(
+        model, drive, q0, disp, absolute, delta, force, iters, trace, empty, empty, 1.0
+    )
+
+
+# --------------------------------------------------------------------------- scenarios
+
+FAULTS: dict[str, tuple[Defect, ...]] = {
+    "none": (),
+    "planet-spall": (PRESETS["study-spall"],),
+    "sun-crack": (PRESETS["study-crack"],),
+    "ring-spall": (Spall(width_m=0.035, length_m=0.002, depth_m=0.002, gear="ring"),),
+    "planet-spall+sun-crack": (PRESETS["study-spall"], PRESETS["study-crack"]),
+}
+
+
+def _defects(fault: str, defect: Defect | None) -> tuple[Defect, ...]:
+    if fault not in FAULTS:
+        raise ConfigError("fault", f"unknown fault {fault!r}; expected one of {list(FAULTS)}")
+    chosen = FAULTS[fault]
+    if defect is None:
+        return chosen
+    return (*(d for d in chosen if d.gear != defect.gear), defect)
+
+
+# --------------------------------------------------------------------------- recording
+
+
+def _hann_windows(model: TorsionalModel, carrier_rad: FloatArray, sensor_deg: float) -> FloatArray:
+    """Per test-set planet, a Hann lobe of width 2π/N centred on the sensor (SPEC §3)."""
+    angles = [m.planet_angle_rad for m in model.meshes if m.set_name == "test"][::2]
+    n = len(angles)
+    out = np.zeros((carrier_rad.size, n))
+    for k, alpha in enumerate(angles):
+        gap = np.angle(np.exp(1j * (alpha + carrier_rad - math.radians(sensor_deg))))
+        out[:, k] = np.where(np.abs(gap) < math.pi / n, 0.5 * (1 + np.cos(n * gap)), 0.0)
+    return out
+
+
+def _ring_acceleration(result: NonlinearResult, sensor_deg: float) -> FloatArray:
+    """Ring tangential acceleration: rigid ring motion + windowed ring–planet forces / m_ring."""
+    model = result.model
+    ring = model.dof("test.ring")
+    carrier = model.rigid[model.dof("test.carrier")] * result.drive.angle_rad
+    rings = [
+        i for i, m in enumerate(model.meshes) if m.set_name == "test" and m.kind == "ring_planet"
+    ]
+    forces = result.mesh_force_n[:, rings]
+    window = _hann_windows(model, carrier, sensor_deg)
+    local = np.sum(window * (forces - forces.mean(axis=0)), axis=1) / model.ring_mass_kg
+    return np.asarray(model.ring_radius_m * result.acceleration_rad_s2[:, ring] + local)
+
+
+def _tacho(cfg: GearboxConfig, model: TorsionalModel, drive: Drive) -> Channel | None:
+    if cfg.tacho is None:
+        return None
+    tacho = cfg.tacho
+    turns = np.abs(model.train.ratio(tacho.shaft)) * drive.angle_rad / (2 * math.pi)
+    band = np.floor(turns * tacho.pulses_per_rev)
+    high = np.mod(turns * tacho.pulses_per_rev, 1.0) < 0.5
+    high &= np.mod(band, tacho.pulses_per_rev) < tacho.pulses_per_rev - tacho.missing_pulses
+    if tacho.edge == "falling":
+        high = ~high
+    fs = 1.0 / float(drive.time_s[1] - drive.time_s[0])
+    return Channel(tacho.channel, np.where(high, 5.0, 0.0), fs, "tacho", "V")
+
+
+def _torque(model: TorsionalModel, result: NonlinearResult) -> FloatArray:
+    """Sun-shaft torque from its twist (bench strain gauge), else the motor coupling torque."""
+    q = result.vibration_rad
+    if model.shaft_dofs is not None:
+        a, b = model.shaft_dofs
+        return np.asarray(-model.stiffness[a, b] * (q[:, a] - q[:, b]))
+    return np.asarray(-model.coupling_nm_per_rad * q[:, model.input_dof])
+
+
+def _summary(result: NonlinearResult) -> dict[str, Any]:
+    te, force = result.transmission_error_m, result.mesh_force_n
+    out: dict[str, Any] = {}
+    for k, name in enumerate(result.mesh_names):
+        out[name] = {
+            "te_mean_um": float(te[:, k].mean() * 1e6),
+            "te_rms_ac_um": float(te[:, k].std() * 1e6),
+            "force_mean_n": float(force[:, k].mean()),
+            "force_min_n": float(force[:, k].min()),
+            "force_max_n": float(force[:, k].max()),
+            "contact_loss_fraction": float(np.mean(force[:, k] == 0.0)),
+        }
+    return out
+
+
+def _channels(
+    cfg: GearboxConfig,
+    result: NonlinearResult,
+    fs_hz: float,
+    rng: np.random.Generator,
+    noise_snr_db: float | None,
+) -> list[Channel]:
+    channels = []
+    for sensor in cfg.sensors:
+        acc = _ring_acceleration(result, sensor.angle_deg or 0.0)
+        if noise_snr_db is not None:
+            acc = acc + rng.normal(0.0, acc.std() * 10 ** (-noise_snr_db / 20), acc.size)
+        info = SensorInfo(sensor.location, sensor.direction, sensor.angle_deg)
+        channels.append(Channel(sensor.channel, acc, fs_hz, "acceleration", "m/s^2", sensor=info))
+    tacho = _tacho(cfg, result.model, result.drive)
+    if tacho is not None:
+        channels.append(tacho)
+    channels.append(Channel("torque", _torque(result.model, result), fs_hz, "torque", "N*m"))
+    return channels
+
+
+def simulate_nonlinear(
+    cfg: GearboxConfig,
+    *,
+    regime: str,
+    fault: str,
+    defect: Defect | None = None,
+    speed_rpm: float | None = None,
+    load_nm: float = 300.0,
+    duration_s: float,
+    fs_hz: float,
+    seed: int | None = None,
+    noise_snr_db: float | None = None,
+    options: NonlinearOptions | None = None,
+) -> Recording:
+    """Simulate a recording with the non-linear torsional model (tooth-level stiffness).
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        Needs ``[gearbox.geometry]`` and ``[lpm]`` (bench when ``[lpm.bench]`` is present).
+    regime : str
+        One of :data:`REGIMES` (see :func:`scenario_drive`).
+    fault : str
+        ``none``, ``planet-spall``, ``sun-crack``, ``ring-spall``, ``planet-spall+sun-crack``
+        (the study's sizes; planet 1, sun and ring of the test set).
+    defect : Defect or None
+        A defect with physical sizes (:func:`parse_defect`); it replaces the fault's defect on
+        the same gear, or is added.
+    speed_rpm : float or None
+        Input (sun) speed; default ``[operating] rpm_max`` or 1500 rpm.
+    load_nm : float
+        Bench: torque carried by the test ring (arm torque); one set: output (carrier) torque.
+    duration_s, fs_hz : float
+        Length and sample rate; the integration step is 1/fs_hz.
+    seed, noise_snr_db : int or None, float or None
+        Optional white measurement noise on the accelerations at this SNR (dB).
+
+    Returns
+    -------
+    Recording
+        Accelerometer channel(s) as configured (ring tangential, m/s²), the tacho pulse
+        channel as configured, ``torque`` (sun-shaft torque, N·m); metadata with the
+        parameters, transmission-error and mesh-force summaries per mesh, Newton iterations.
+    """
+    if cfg.lpm is None:
+        raise ConfigError("lpm", "the non-linear model needs an [lpm] section")
+    rpm = (
+        speed_rpm
+        if speed_rpm is not None
+        else (cfg.operating.rpm_max if cfg.operating is not None else 1500.0)
+    )
+    model = torsional_model(cfg)
+    motor = Motor.from_config(cfg.lpm.motor) if cfg.lpm.motor is not None else None
+    inertia = float(model.rigid @ (model.inertia_kgm2 * model.rigid))
+    drive = scenario_drive(
+        regime,
+        speed_rpm=rpm,
+        load_nm=load_nm,
+        duration_s=duration_s,
+        fs_hz=fs_hz,
+        inertia_kgm2=inertia,
+        motor=motor,
+    )
+    defects = _defects(fault, defect)
+    result = integrate_nonlinear(model, cfg.lpm, drive, defects=defects, options=options)
+    channels = _channels(cfg, result, fs_hz, np.random.default_rng(seed), noise_snr_db)
+    metadata = {
+        "model": "nonlinear-torsional",
+        "regime": regime,
+        "fault": fault,
+        "defects": [{"kind": type(d).__name__, **asdict(d)} for d in defects],
+        "speed_rpm": rpm,
+        "load_nm": load_nm,
+        "duration_s": duration_s,
+        "fs_hz": fs_hz,
+        "seed": seed,
+        "noise_snr_db": noise_snr_db,
+        "config_hash": cfg.config_hash(),
+        "newton_iterations_mean": float(result.iterations.mean()),
+        "newton_iterations_max": int(result.iterations.max()),
+        "meshes": _summary(result),
+        "geometry_notes": list(model.notes),
+    }
+    return Recording(
+        channels,
+        source="epicycle.models.nonlinear",
+        metadata=metadata,
+        history=("simulate_nonlinear",),
+    )
