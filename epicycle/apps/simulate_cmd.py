@@ -1,11 +1,21 @@
-"""``epicycle simulate``: LPM simulation of a regime and fault → a recording file."""
+"""``epicycle simulate``: LPM simulation of a regime and fault → a recording file.
+
+``--model lpm`` (default) runs the linear lumped-parameter model (planar/3d/torsional/bench);
+``--model nonlinear`` the non-linear torsional model (Hertzian contact, contact loss,
+Newton–Raphson Newmark). ``--defect`` gives a defect with physical sizes (syntax in
+:func:`epicycle.models.crack_spall.parse_defect`, e.g. ``crack:length_mm=5.7,angle_deg=70``);
+for the linear model it is turned into the equivalent stiffness drop by the tooth model.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+from typing import Any
 
-from epicycle.config import load_config
+from epicycle.config import GearboxConfig, load_config
+from epicycle.core import Recording
+from epicycle.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +41,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tacho-joint-error-rev", type=float, default=0.0, help="tape-joint shift")
     p.add_argument("--dof", choices=("planar", "3d", "torsional"), default=None)
     p.add_argument("--single-set", action="store_true", help="ignore [lpm.bench]")
+    p.add_argument(
+        "--model",
+        choices=("lpm", "nonlinear"),
+        default="lpm",
+        help="linear LPM or non-linear torsional model",
+    )
+    p.add_argument(
+        "--defect",
+        default=None,
+        metavar="SPEC",
+        help="physical defect, e.g. crack:length_mm=5.7,angle_deg=70 | "
+        "spall:width_mm=35,length_mm=2,depth_mm=2 | breakage:fraction=0.5 | "
+        "study-spall | study-crack",
+    )
+    p.add_argument("--planet", type=int, default=1, help="damaged planet (1-based), --defect")
     p.add_argument("--out", required=True, help="output recording (.uff, .mat, .csv, .h5, ...)")
     p.set_defaults(func=run)
 
@@ -38,10 +63,47 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Simulate and write the recording."""
     from epicycle.acquisition import write
-    from epicycle.models import simulate
 
     cfg = load_config(args.config)
-    rec = simulate(
+    rec = _simulate_nonlinear(cfg, args) if args.model == "nonlinear" else _simulate_lpm(cfg, args)
+    write(rec, args.out)
+    log.info("wrote %s (%d channels, %.1f s)", args.out, len(rec.channels), rec.duration_s)
+    return 0
+
+
+def _parsed_defect(args: argparse.Namespace) -> Any:
+    from epicycle.models.crack_spall import parse_defect
+
+    return parse_defect(args.defect) if args.defect else None
+
+
+def _simulate_nonlinear(cfg: GearboxConfig, args: argparse.Namespace) -> Recording:
+    from epicycle.models.nonlinear import simulate_nonlinear
+
+    if args.regime in ("run-up", "run-down") and args.rpm_to is not None:
+        log.info("non-linear model: run-up to --speed-rpm (the motor model sets the ramp)")
+    return simulate_nonlinear(
+        cfg,
+        regime=args.regime,
+        fault=args.fault,
+        defect=_parsed_defect(args),
+        speed_rpm=args.speed_rpm or args.rpm_to,
+        load_nm=args.load_nm,
+        duration_s=args.duration,
+        fs_hz=args.fs,
+        seed=args.seed,
+        noise_snr_db=args.snr_db,
+    )
+
+
+def _simulate_lpm(cfg: GearboxConfig, args: argparse.Namespace) -> Recording:
+    from epicycle.models import simulate
+
+    defects = None
+    physical = _parsed_defect(args)
+    if physical is not None:
+        defects = (_equivalent(cfg, physical, args),)
+    return simulate(
         cfg,
         regime=args.regime,
         fault=args.fault,
@@ -57,7 +119,27 @@ def run(args: argparse.Namespace) -> int:
         tacho_joint_error_rev=args.tacho_joint_error_rev,
         variant=args.dof,
         bench=False if args.single_set else None,
+        defects=defects,
     )
-    write(rec, args.out)
-    log.info("wrote %s (%d channels, %.1f s)", args.out, len(rec.channels), rec.duration_s)
-    return 0
+
+
+def _equivalent(cfg: GearboxConfig, physical: Any, args: argparse.Namespace) -> Any:
+    """LPM stiffness drop of a physical defect at the run's mean mesh force."""
+    from epicycle.models.physical_defects import equivalent_drop
+
+    if cfg.gearbox is None or cfg.lpm is None:
+        raise ConfigError("--defect", "physical defects need [gearbox] and [lpm] sections")
+    n = cfg.gearbox.planets
+    if not 1 <= args.planet <= n:
+        raise ConfigError("--planet", f"must be between 1 and {n}, got {args.planet}")
+    # fixed-ring torque shared by N planets on the ring's base radius
+    load_n = abs(args.load_nm) / (n * cfg.lpm.ring.radius_m)
+    eq = equivalent_drop(physical, cfg, load_n=max(load_n, 1.0), planet=args.planet - 1)
+    log.info(
+        "defect %s → LPM drop %.3f over %.0f %% of the contact (peak %.3f)",
+        args.defect,
+        eq.defect.drop_fraction,
+        100 * eq.defect.extent_fraction,
+        eq.peak_drop,
+    )
+    return eq.defect
