@@ -1,0 +1,1 @@
+"""Tests of the acquisition file formats, registry and adapter contract."""
