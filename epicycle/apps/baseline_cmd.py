@@ -1,0 +1,130 @@
+"""``epicycle baseline``: alarm limits from the LPM Monte-Carlo and/or commissioning recordings.
+
+* ``--config C --out B.json [--runs N] [--seed S]``: LPM Monte-Carlo baseline
+  (:func:`epicycle.rules.montecarlo.monte_carlo_baseline`).
+* ``--from-recordings FILES...``: commissioning on the machine's healthy recordings, starting
+  from ``--prior B0.json`` (or a fresh LPM baseline when the config has ``[lpm]``); in generic
+  mode (no ``[gearbox]``) the baseline is learnt from the recordings alone and this option is
+  required.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from epicycle.config import GearboxConfig, load_config
+from epicycle.errors import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``baseline`` subcommand."""
+    p = sub.add_parser("baseline", help="alarm limits from LPM simulations or recordings")
+    p.add_argument("--config", required=True, help="gearbox config (TOML)")
+    p.add_argument("--out", required=True, help="baseline JSON to write")
+    p.add_argument("--runs", type=int, default=60, help="healthy Monte-Carlo runs")
+    p.add_argument("--faulty-runs", type=int, default=10, help="runs per fault and severity")
+    p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
+    p.add_argument("--duration-s", type=float, default=4.0, help="simulated seconds per run")
+    p.add_argument("--fs-hz", type=float, default=20480.0, help="simulated sample rate, Hz")
+    p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
+    p.add_argument(
+        "--from-recordings",
+        nargs="+",
+        default=None,
+        metavar="FILE",
+        help="healthy recordings of this machine (commissioning)",
+    )
+    p.add_argument("--prior", default=None, help="LPM baseline JSON to commission from")
+    p.add_argument(
+        "--prior-strength", type=float, default=30.0, help="windows the prior is worth (ν0)"
+    )
+    p.add_argument(
+        "--window-revs", type=int, default=4, help="indicator window, carrier revolutions"
+    )
+    p.add_argument(
+        "--normalise",
+        action="store_true",
+        help="regress indicators on speed/load before setting limits",
+    )
+    p.add_argument("--json", action="store_true", help="print the limits summary as JSON")
+    p.set_defaults(func=run)
+
+
+def _read_all(paths: list[str], cfg: GearboxConfig) -> list[Any]:
+    from epicycle.acquisition import read
+
+    return [read(path, config=cfg) for path in paths]
+
+
+def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
+    from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
+
+    if args.runs < 3:
+        raise ConfigError("--runs", f"at least 3 runs are needed, got {args.runs}")
+    st = MonteCarloSettings(
+        runs=args.runs,
+        faulty_runs=args.faulty_runs,
+        seed=args.seed,
+        duration_s=args.duration_s,
+        fs_hz=args.fs_hz,
+        pfa_alert=rules.pfa_alert,
+        pfa_alarm=rules.pfa_alarm,
+    )
+    return monte_carlo_baseline(cfg, st, rules=rules)
+
+
+def build(args: argparse.Namespace) -> Any:
+    """The baseline the arguments ask for."""
+    from epicycle.rules.baseline import commission_recordings, load_baseline
+    from epicycle.rules.ruleset import load_rules
+
+    cfg = load_config(args.config)
+    rules = load_rules(args.rules)
+    if args.from_recordings is None:
+        if cfg.generic or cfg.lpm is None:
+            raise ConfigError(
+                "--from-recordings",
+                f"{args.config}: without [gearbox] and [lpm] "
+                "a baseline can only be learnt from recordings",
+            )
+        return _lpm(args, cfg, rules)
+    prior = load_baseline(args.prior) if args.prior else None
+    if prior is None and not cfg.generic and cfg.lpm is not None:
+        prior = _lpm(args, cfg, rules)
+    recs = _read_all(args.from_recordings, cfg)
+    return commission_recordings(
+        recs, cfg, prior=prior, rules=rules, prior_strength=args.prior_strength
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build, save and summarise the baseline."""
+    base = build(args)
+    base.save(Path(args.out))
+    summary = base.summary()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(
+        f"baseline → {args.out} ({base.provenance.kind}, pfa alert {base.pfa_alert:g}, "
+        f"alarm {base.pfa_alarm:g})"
+    )
+    for name, row in summary.items():
+        if name.startswith("hi:"):
+            print(
+                f"  {name:<28} p={row['p']:<3} n={row['n']:<6g} alert {row['alert']:.4g} "
+                f"alarm {row['alarm']:.4g}"
+            )
+        else:
+            a, m = row["alert"], row["alarm"]
+            cv = row.get("held_out_pfa")
+            held = f"  held-out PFA {cv['alert']:.3g}/{cv['alarm']:.3g}" if cv else ""
+            print(
+                f"  {name:<28} n={row['n']:<6} alert {a['value']:.4g} [{a['low']:.4g}, "
+                f"{a['high']:.4g}] alarm {m['value']:.4g} [{m['low']:.4g}, {m['high']:.4g}]"
+                f"{held}"
+            )
+    return 0

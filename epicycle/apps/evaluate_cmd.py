@@ -1,0 +1,52 @@
+"""``epicycle evaluate``: fresh LPM cases → confusion matrix, PD at the designed PFA, ROC-AUC."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from epicycle.config import load_config
+from epicycle.errors import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``evaluate`` subcommand."""
+    p = sub.add_parser("evaluate", help="evaluate a baseline on fresh simulated cases")
+    p.add_argument("--config", required=True, help="gearbox config (TOML)")
+    p.add_argument("--baseline", required=True, help="baseline JSON")
+    p.add_argument("--cases", type=int, default=20, help="cases per class (healthy, each fault)")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the fresh cases")
+    p.add_argument("--duration-s", type=float, default=4.0, help="simulated seconds per case")
+    p.add_argument("--fs-hz", type=float, default=20480.0, help="simulated sample rate, Hz")
+    p.add_argument(
+        "--window-revs",
+        type=int,
+        default=4,
+        help="indicator window, carrier revolutions (as for the baseline)",
+    )
+    p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate, judge and print the evaluation."""
+    from epicycle.rules.baseline import load_baseline
+    from epicycle.rules.evaluate import evaluate
+    from epicycle.rules.montecarlo import MonteCarloSettings
+    from epicycle.rules.ruleset import load_rules
+
+    cfg = load_config(args.config)
+    if cfg.lpm is None:
+        raise ConfigError("lpm", f"{args.config}: evaluation simulates cases and needs [lpm]")
+    if args.cases < 1:
+        raise ConfigError("--cases", f"must be positive, got {args.cases}")
+    base = load_baseline(args.baseline)
+    st = MonteCarloSettings(
+        duration_s=args.duration_s, fs_hz=args.fs_hz, window_revs=args.window_revs
+    )
+    report = evaluate(
+        cfg, base, cases=args.cases, seed=args.seed, rules=load_rules(args.rules), settings=st
+    )
+    print(json.dumps(report.to_json_dict(), indent=2) if args.json else report.format())
+    return 0

@@ -1,0 +1,388 @@
+"""Batch diagnosis of one recording: sensor checks → indicators → rules → findings → verdict.
+
+``diagnose(rec, cfg, baseline=None, rules=None)`` returns a :class:`Diagnosis` whose
+``to_json_dict()`` is ARCHITECTURE's Diagnosis JSON. Each rule group (component instance) is
+judged on its characteristic function — the fused health indicator, or each indicator — by the
+hysteresis / k-of-n machine of :mod:`epicycle.rules.decide` (the ObsPy trigger model),
+windows outside the rule's gates or needing a failed sensor are not judged, and the level a
+recording reached is its finding's severity. Sensor problems are findings of component
+``"sensor"`` (indicator ``"sensor:<check>:<channel>"``): they block machine alarms and never
+count as gear faults or raise the verdict.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from scipy import stats
+
+from epicycle.config import GearboxConfig
+from epicycle.core import Recording
+from epicycle.errors import ConfigError, EpicycleError
+from epicycle.rules import decide
+from epicycle.rules.baseline import ALL, Baseline, _column
+from epicycle.rules.identify import Evidence, identify
+from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
+from epicycle.rules.sensor_health import SensorFinding, blocked_sensors, check_recording
+
+log = logging.getLogger(__name__)
+
+_FAULT_EVENT = {"sun": "sun", "planet": "planet", "ring": "ring"}
+_SEVERITY = {"alert": decide.ALERT, "alarm": decide.ALARM}
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One finding of the Diagnosis JSON."""
+
+    component: str
+    planet: int | None
+    severity: str
+    indicator: str
+    value: float
+    threshold: float
+    fault_order: float | None
+    shaft: str | None
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The finding object of ARCHITECTURE's Diagnosis JSON."""
+        return {
+            "component": self.component,
+            "planet": self.planet,
+            "severity": self.severity,
+            "indicator": self.indicator,
+            "value": _json_float(self.value),
+            "threshold": _json_float(self.threshold),
+            "fault_order": _json_float(self.fault_order),
+            "shaft": self.shaft,
+        }
+
+
+def _json_float(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Diagnosis of one recording (fields of ARCHITECTURE's Diagnosis JSON, plus evidence)."""
+
+    recording: str
+    verdict: str
+    operating: dict[str, Any]
+    findings: tuple[Finding, ...]
+    indicators: dict[str, float]
+    sensor_findings: tuple[SensorFinding, ...] = ()
+    evidence: tuple[Evidence, ...] = ()
+    identified: tuple[str, int | None] = ("none", None)
+    contributions: dict[str, list[tuple[str, float]]] = field(default_factory=dict)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """ARCHITECTURE's Diagnosis JSON (sensor findings as component ``"sensor"``)."""
+        sensor = [
+            {
+                "component": "sensor",
+                "planet": None,
+                "severity": "alert",
+                "indicator": f"sensor:{f.check}:{f.channel}",
+                "value": _json_float(f.value),
+                "threshold": _json_float(f.limit),
+                "fault_order": None,
+                "shaft": None,
+            }
+            for f in self.sensor_findings
+        ]
+        return {
+            "recording": self.recording,
+            "verdict": self.verdict,
+            "operating": self.operating,
+            "findings": [f.to_json_dict() for f in self.findings] + sensor,
+            "indicators": {k: _json_float(v) for k, v in self.indicators.items()},
+        }
+
+
+# --------------------------------------------------------------------------- indicators
+
+
+def extract_indicators(
+    rec: Recording, cfg: GearboxConfig, baseline: Baseline | None = None
+) -> pd.DataFrame:
+    """The indicator table the baseline was built with (generic descriptors or the pipeline)."""
+    ex = dict(baseline.extractor) if baseline is not None else {}
+    kind = ex.get("kind") or ("generic" if cfg.generic else "pipeline")
+    if kind == "generic":
+        from epicycle.rules.generic_features import GenericSettings, generic_indicators
+
+        settings = GenericSettings(**ex.get("settings", {}))
+        return generic_indicators(
+            rec, cfg, settings=settings, reference=ex.get("reference_spectra")
+        )
+    try:
+        module = importlib.import_module("epicycle.pipeline.indicators")
+    except ImportError as err:
+        raise EpicycleError(
+            "epicycle.pipeline.indicators is not available in this installation"
+        ) from err
+    table: pd.DataFrame = module.indicators(rec, cfg, window_revs=ex.get("window_revs"))
+    return table
+
+
+# --------------------------------------------------------------------------- judging
+
+
+@dataclass(frozen=True)
+class GroupResult:
+    """Outcome of one rule group on one table."""
+
+    group: Group
+    indicator: str
+    level: int
+    value: float
+    threshold: float
+    score: float
+
+
+def _levels(base: Baseline | None, rule: Rule, name: str, bin_key: str) -> decide.Levels:
+    refs = (rule.alert, rule.alert_off, rule.alarm, rule.alarm_off)
+    if base is None:
+        if any(isinstance(r, str) for r in refs):
+            raise ConfigError(f"rules.{rule.name}", "levels refer to a baseline but none is given")
+        vals = [float(r) for r in refs]
+    else:
+        vals = [base.level(name, r, bin_key) for r in refs]
+    a_on, a_off, m_on, m_off = vals
+    return decide.Levels(a_on, min(a_off, a_on), max(m_on, a_on), min(m_off, max(m_on, a_on)))
+
+
+def _series(
+    table: pd.DataFrame, base: Baseline | None, group: Group
+) -> list[tuple[str, NDArray[np.float64], NDArray[np.str_]]]:
+    bins = base.bins.keys_of(table) if base is not None else np.full(len(table), ALL)
+    if group.rule.health_indicator and base is not None and group.key in base.health:
+        return [
+            (f"hi:{group.key}", base.health_indicator(table, group.key), np.full(len(table), ALL))
+        ]
+    prepared = base.prepare(table) if base is not None else table
+    return [
+        (name, _column(prepared, name), bins)
+        for name in group.columns
+        if base is None or name in base.indicators
+    ]
+
+
+def _score(base: Baseline | None, name: str, value: float, bin_key: str) -> float:
+    if base is None or not math.isfinite(value):
+        return 0.0
+    if name.startswith("hi:"):
+        doc = base.health[name[3:]]
+        p, n = len(doc.indicators), doc.n
+        dof2 = max(n - p, 1.0)
+        t2 = value**2 * n * dof2 / (p * (n + 1) * (n - 1))
+        pfa = float(stats.f.sf(t2, p, dof2))
+    else:
+        pfa = float(base.tail(name, bin_key).pfa_at(value)[0])
+    return float(min(-math.log10(max(pfa, 1e-300)), 300.0))
+
+
+def judge_group(
+    table: pd.DataFrame, base: Baseline | None, group: Group, bad_sensors: Sequence[str] = ()
+) -> GroupResult | None:
+    """Run the decision machine of one group; the strongest series' outcome (None: unjudged)."""
+    rule = group.rule
+    gates = decide.gate_mask(table, rule.gates, bad_sensors)
+    best: GroupResult | None = None
+    for name, values, bins in _series(table, base, group):
+        per_bin = {str(b): _levels(base, rule, name, str(b)) for b in np.unique(bins)}
+        levels = [per_bin[str(b)] for b in bins]
+        reported, state = decide.run(
+            values,
+            levels,
+            k=rule.persistence.k,
+            n=rule.persistence.n,
+            gates=gates,
+            latch=rule.latch,
+        )
+        judged = gates & np.isfinite(values)
+        if not judged.any():
+            continue
+        level = int(reported.max()) if rule.latch else state.reported
+        level = min(level, _SEVERITY[rule.severity])
+        i = int(np.flatnonzero(judged)[np.argmax(values[judged])])
+        lv = levels[i]
+        thr = lv.alarm_on if level == decide.ALARM else lv.alert_on
+        res = GroupResult(
+            group,
+            name,
+            level,
+            float(values[i]),
+            thr,
+            _score(base, name, float(values[i]), str(bins[i])),
+        )
+        if best is None or (res.level, res.score) > (best.level, best.score):
+            best = res
+    return best
+
+
+def judge_table(
+    table: pd.DataFrame,
+    base: Baseline | None,
+    rules: RuleSet,
+    bad_sensors: Sequence[str] = (),
+) -> list[GroupResult]:
+    """Judge every rule group present in an indicator table."""
+    out = []
+    for group in rules.groups(table.columns).values():
+        res = judge_group(table, base, group, bad_sensors)
+        if res is not None:
+            out.append(res)
+    return out
+
+
+# --------------------------------------------------------------------------- diagnosis
+
+
+def _shaft(cfg: GearboxConfig) -> str | None:
+    if cfg.tacho is not None:
+        return cfg.tacho.shaft
+    if cfg.operating is not None and cfg.operating.shaft:
+        return cfg.operating.shaft
+    return cfg.gearbox.input if cfg.gearbox is not None else None
+
+
+def _fault_order(cfg: GearboxConfig, component: str, shaft: str | None) -> float | None:
+    event = _FAULT_EVENT.get(component)
+    if event is None or cfg.gearbox is None or shaft is None:
+        return None
+    from epicycle.kinematics import GearTrain
+
+    return GearTrain.from_config(cfg).orders(shaft).get(event)
+
+
+def operating_summary(table: pd.DataFrame, cfg: GearboxConfig) -> dict[str, Any]:
+    """The ``operating`` object: shaft, rpm range, regime of the judged windows."""
+    lo, hi = _column(table, "rpm_min"), _column(table, "rpm_max")
+    regimes = sorted(set(table["regime"].astype(str))) if "regime" in table else []
+    regime = None if not regimes else regimes[0] if len(regimes) == 1 else "variable"
+    if regime in ("variable-load", "variable-speed"):
+        regime = "variable"
+    return {
+        "shaft": _shaft(cfg),
+        "rpm_min": _json_float(float(np.nanmin(lo))) if np.isfinite(lo).any() else None,
+        "rpm_max": _json_float(float(np.nanmax(hi))) if np.isfinite(hi).any() else None,
+        "regime": regime,
+    }
+
+
+def _summary(table: pd.DataFrame, base: Baseline | None) -> dict[str, float]:
+    from epicycle.rules.baseline import indicator_columns
+
+    out = {c: float(np.nanmedian(_column(table, c))) for c in indicator_columns(table)}
+    if base is not None:
+        for key, doc in base.health.items():
+            if all(n in table for n in doc.indicators):
+                out[f"hi:{key}"] = float(np.nanmedian(base.health_indicator(table, key)))
+    return out
+
+
+def contributions(
+    table: pd.DataFrame, base: Baseline, key: str, top: int = 5
+) -> list[tuple[str, float]]:
+    """Indicators that carry a fused HI: median |z| per indicator, largest first."""
+    doc = base.health[key]
+    z = np.nanmedian(np.abs(base.zscores(table, doc.indicators)), axis=0)
+    order = np.argsort(-np.nan_to_num(z))[:top]
+    return [(doc.indicators[i], float(z[i])) for i in order]
+
+
+def findings_of(
+    results: Sequence[GroupResult], cfg: GearboxConfig
+) -> tuple[list[Finding], list[Evidence]]:
+    """Findings (level ≥ alert) and identification evidence from group results."""
+    shaft = _shaft(cfg)
+    findings, evidence = [], []
+    for r in results:
+        comp = r.group.rule.component
+        evidence.append(Evidence(r.group.key, comp, r.group.planet, r.score, r.level))
+        if r.level >= decide.ALERT:
+            findings.append(
+                Finding(
+                    comp,
+                    r.group.planet,
+                    decide.LEVEL_NAMES[r.level],
+                    r.indicator,
+                    r.value,
+                    r.threshold,
+                    _fault_order(cfg, comp, shaft),
+                    shaft,
+                )
+            )
+    findings.sort(key=lambda f: (-_SEVERITY[f.severity], f.component))
+    return findings, evidence
+
+
+def diagnose(
+    rec: Recording,
+    cfg: GearboxConfig,
+    baseline: Baseline | None = None,
+    rules: RuleSet | None = None,
+    *,
+    table: pd.DataFrame | None = None,
+) -> Diagnosis:
+    """Diagnose one recording (see the module docstring).
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording.
+    cfg : GearboxConfig
+        Its gearbox config; in generic mode a commissioned baseline is required.
+    baseline : Baseline, optional
+        Healthy baseline; without one only rules with literal levels can fire.
+    rules : RuleSet, optional
+        Default: the shipped ``configs/rules_default.toml``.
+    table : DataFrame, optional
+        Precomputed indicator table (skips extraction).
+    """
+    if cfg.generic and baseline is None:
+        raise ConfigError(
+            "baseline",
+            "generic mode (no [gearbox]) needs a commissioned baseline: run "
+            "`epicycle baseline --config C --from-recordings FILES... --out B.json`",
+        )
+    rules = rules or load_rules()
+    sensor = check_recording(rec, cfg)
+    bad = blocked_sensors(sensor)
+    table = extract_indicators(rec, cfg, baseline) if table is None else table
+    results = judge_table(table, baseline, rules, bad)
+    findings, evidence = findings_of(results, cfg)
+    verdict = max((_SEVERITY[f.severity] for f in findings), default=decide.HEALTHY)
+    contrib = {}
+    if baseline is not None:
+        contrib = {
+            f.indicator: contributions(table, baseline, f.indicator[3:])
+            for f in findings
+            if f.indicator.startswith("hi:")
+        }
+    return Diagnosis(
+        recording=rec.source,
+        verdict=decide.LEVEL_NAMES[verdict],
+        operating=operating_summary(table, cfg),
+        findings=tuple(findings),
+        indicators=_summary(table, baseline),
+        sensor_findings=tuple(sensor),
+        evidence=tuple(evidence),
+        identified=identify(evidence),
+        contributions=contrib,
+    )
+
+
+def diagnosis_list_json(items: Sequence[Diagnosis]) -> list[Mapping[str, Any]]:
+    """The list ``epicycle diagnose`` prints."""
+    return [d.to_json_dict() for d in items]

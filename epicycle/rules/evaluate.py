@@ -1,0 +1,237 @@
+"""Evaluation of a baseline + rules on fresh cases: false alarms, detection, identification.
+
+Measures, on cases the baseline never saw (new seeds, new operating points):
+
+* window-level false-alarm rate of every fused HI at its alert/alarm limits, to compare with
+  the designed PFA (binomial interval, Clopper & Pearson 1934);
+* case-level false alarms (a healthy case whose verdict is not healthy, after persistence);
+* probability of detection per true component (case level) and ROC-AUC of the component's HI
+  over windows (Hanley & McNeil 1982);
+* the confusion matrix of the identified component (rule-based; and the learnt classifier when
+  the baseline holds one) and the fraction of detected cases named correctly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from epicycle.config import GearboxConfig
+from epicycle.rules.baseline import Baseline
+from epicycle.rules.diagnosis import findings_of, judge_table
+from epicycle.rules.identify import LinearClassifier, identify, label_of
+from epicycle.rules.montecarlo import (
+    Extractor,
+    MonteCarloSettings,
+    Simulator,
+    plan_cases,
+    run_cases,
+    truth_labels,
+)
+from epicycle.rules.ruleset import RuleSet, load_rules
+from epicycle.rules.thresholds import exceedance_rate, proportion
+
+
+@dataclass(frozen=True)
+class CaseOutcome:
+    """Verdict and identification of one evaluated case."""
+
+    truth: str
+    verdict: int
+    identified: str
+    classified: str | None
+
+
+@dataclass(frozen=True)
+class EvaluationReport:
+    """Numbers of an evaluation (JSON via :meth:`to_json_dict`)."""
+
+    labels: tuple[str, ...]
+    confusion: tuple[tuple[int, ...], ...]
+    classifier_confusion: tuple[tuple[int, ...], ...] | None
+    case_false_alarm: dict[str, float]
+    detection: dict[str, dict[str, float]]
+    identification: dict[str, float]
+    window_pfa: dict[str, dict[str, float]]
+    roc_auc: dict[str, float]
+    designed: dict[str, float]
+    outcomes: tuple[CaseOutcome, ...] = field(default=(), repr=False)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """JSON-able summary (outcomes left out)."""
+        return {
+            "labels": list(self.labels),
+            "confusion": [list(r) for r in self.confusion],
+            "classifier_confusion": None
+            if self.classifier_confusion is None
+            else [list(r) for r in self.classifier_confusion],
+            "case_false_alarm": self.case_false_alarm,
+            "detection": self.detection,
+            "identification": self.identification,
+            "window_pfa": self.window_pfa,
+            "roc_auc": self.roc_auc,
+            "designed": self.designed,
+        }
+
+    def format(self) -> str:
+        """Human-readable report."""
+        width = max(len(x) for x in self.labels) + 2
+        rows = [
+            "confusion (rows: true, columns: identified)",
+            " " * width + "".join(f"{x:>{width}}" for x in self.labels),
+        ]
+        rows += [
+            f"{t:<{width}}" + "".join(f"{v:>{width}}" for v in r)
+            for t, r in zip(self.labels, self.confusion, strict=True)
+        ]
+        fa = self.case_false_alarm
+        rows.append(
+            f"case false alarms: {fa['value']:.3f} [{fa['low']:.3f}, {fa['high']:.3f}] "
+            f"of {int(fa['n'])} healthy cases"
+        )
+        for comp, d in self.detection.items():
+            rows.append(
+                f"PD {comp}: {d['value']:.3f} [{d['low']:.3f}, {d['high']:.3f}] of "
+                f"{int(d['n'])} cases; ROC-AUC {self.roc_auc.get(comp, float('nan')):.3f}"
+            )
+        for key, d in self.window_pfa.items():
+            rows.append(
+                f"window PFA {key}: alert {d['alert']:.4f} (designed "
+                f"{self.designed['pfa_alert']:g}), alarm {d['alarm']:.4f} (designed "
+                f"{self.designed['pfa_alarm']:g}), n={int(d['n'])}"
+            )
+        ident = self.identification
+        rows.append(
+            f"component named correctly in {ident['correct']:.3f} of "
+            f"{int(ident['detected'])} detected faulty cases"
+        )
+        if "classifier_agreement" in ident:
+            rows.append(f"classifier agrees with the rules in {ident['classifier_agreement']:.3f}")
+        return "\n".join(rows)
+
+
+def _outcome(
+    table: pd.DataFrame,
+    truth: str,
+    base: Baseline,
+    rules: RuleSet,
+    cfg: GearboxConfig,
+    clf: LinearClassifier | None,
+) -> CaseOutcome:
+    results = judge_table(table, base, rules)
+    _, evidence = findings_of(results, cfg)
+    verdict = max((r.level for r in results), default=0)
+    comp, planet = identify(evidence)
+    classified = None
+    if clf is not None:
+        votes = pd.Series(clf.predict_table(table))
+        classified = str(votes.mode().iloc[0]) if len(votes) else None
+    return CaseOutcome(truth, verdict, label_of(comp, planet), classified)
+
+
+def _confusion(
+    pairs: Sequence[tuple[str, str]], labels: Sequence[str]
+) -> tuple[tuple[int, ...], ...]:
+    idx = {lab: i for i, lab in enumerate(labels)}
+    m = np.zeros((len(labels), len(labels)), dtype=int)
+    for t, p in pairs:
+        if t in idx and p in idx:
+            m[idx[t], idx[p]] += 1
+    return tuple(tuple(int(v) for v in r) for r in m)
+
+
+def _window_stats(
+    base: Baseline, table: pd.DataFrame, truth: Sequence[str]
+) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
+    from sklearn.metrics import roc_auc_score
+
+    labels = np.asarray(truth)
+    healthy = labels == "none"
+    pfa, auc = {}, {}
+    for key, doc in base.health.items():
+        hi = base.health_indicator(table, key)
+        h = hi[healthy]
+        pfa[key] = {
+            "alert": exceedance_rate(h, doc.alert).value,
+            "alarm": exceedance_rate(h, doc.alarm).value,
+            "n": float(np.isfinite(h).sum()),
+        }
+        faulty = labels == key
+        sel = (healthy | faulty) & np.isfinite(hi)
+        if faulty.any() and healthy.any() and sel.any():
+            auc[key] = float(roc_auc_score(faulty[sel], hi[sel]))
+    return pfa, auc
+
+
+def evaluate_tables(
+    base: Baseline,
+    table: pd.DataFrame,
+    cfg: GearboxConfig,
+    rules: RuleSet | None = None,
+) -> EvaluationReport:
+    """Evaluate on a Monte-Carlo table (``case`` and truth columns, :func:`run_cases`)."""
+    rules = rules or load_rules()
+    clf = LinearClassifier.from_dict(base.classifier) if base.classifier else None
+    table = table.assign(_truth=truth_labels(table))
+    outcomes = [
+        _outcome(g.drop(columns="_truth"), str(g["_truth"].iloc[0]), base, rules, cfg, clf)
+        for _, g in table.groupby("case", sort=True)
+    ]
+    labels = tuple(sorted({o.truth for o in outcomes} | {o.identified for o in outcomes}))
+    detected = [o for o in outcomes if o.truth != "none" and o.verdict > 0]
+    correct = sum(o.identified == o.truth for o in detected)
+    ident: dict[str, float] = {
+        "detected": float(len(detected)),
+        "correct": correct / len(detected) if detected else float("nan"),
+    }
+    clf_conf = None
+    if clf is not None:
+        clf_conf = _confusion([(o.truth, o.classified or "") for o in outcomes], labels)
+        agree = [float(o.classified == o.identified) for o in outcomes if o.verdict > 0]
+        ident["classifier_agreement"] = float(np.mean(agree)) if agree else float("nan")
+        ident["classifier_correct"] = float(np.mean([o.classified == o.truth for o in outcomes]))
+    healthy = [o for o in outcomes if o.truth == "none"]
+    fa = proportion(sum(o.verdict > 0 for o in healthy), len(healthy)).to_dict()
+    detection = {}
+    for lab in sorted({o.truth for o in outcomes} - {"none"}):
+        cases = [o for o in outcomes if o.truth == lab]
+        detection[lab] = proportion(sum(o.verdict > 0 for o in cases), len(cases)).to_dict()
+    pfa, auc = _window_stats(base, table, table["_truth"].tolist())
+    return EvaluationReport(
+        labels,
+        _confusion([(o.truth, o.identified) for o in outcomes], labels),
+        clf_conf,
+        fa,
+        detection,
+        ident,
+        pfa,
+        auc,
+        {"pfa_alert": base.pfa_alert, "pfa_alarm": base.pfa_alarm},
+        tuple(outcomes),
+    )
+
+
+def evaluate(
+    cfg: GearboxConfig,
+    base: Baseline,
+    *,
+    cases: int = 20,
+    seed: int = 1000,
+    rules: RuleSet | None = None,
+    settings: MonteCarloSettings | None = None,
+    simulate: Simulator | None = None,
+    extract: Extractor | None = None,
+) -> EvaluationReport:
+    """Simulate ``cases`` fresh healthy cases and as many per fault, then evaluate."""
+    st = settings or MonteCarloSettings()
+    plan = plan_cases(
+        cfg, cases, seed=seed, faults=("none", *st.faults), severities=(max(st.severities),)
+    )
+    table = run_cases(
+        cfg, plan, duration_s=st.duration_s, fs_hz=st.fs_hz, simulate=simulate, extract=extract
+    )
+    return evaluate_tables(base, table, cfg, rules)

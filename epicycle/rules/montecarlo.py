@@ -1,0 +1,403 @@
+"""LPM Monte-Carlo: simulate the gearbox over its operating envelope with parameter scatter.
+
+Each case draws an operating point from ``[operating]`` (speed, load; stationary or run-up)
+and scattered parameters — mesh stiffness and damping (through ``model_copy(update=…)`` of
+the config), sensor mounting angle (config), sensor gain (applied to the simulated channel, a
+calibration error), noise level and tacho-tape joint error (``simulate()`` arguments) — runs
+``epicycle.models.simulate`` and passes the recording through the *same* indicator pipeline as
+real data (``epicycle.pipeline.indicators.indicators``). Healthy cases give the H0
+distributions of :func:`epicycle.rules.baseline.build_baseline`; faulty cases at the study's
+defect sizes and a range of severities give the detection rates and train the identification
+classifier. Scatter over nuisance parameters is domain randomisation (Tobin et al. 2017): the
+limits and the classifier must hold for machines that are not exactly the model.
+
+The simulator and the extractor are arguments (defaults imported lazily), so the runner is
+tested without the LPM and can drive any other model.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from epicycle.config import GearboxConfig
+from epicycle.core import Recording
+from epicycle.errors import SignalError
+from epicycle.rules.baseline import Baseline, Bins, Provenance, build_baseline
+from epicycle.rules.identify import label_of, train_classifier
+from epicycle.rules.ruleset import RuleSet, load_rules
+from epicycle.rules.thresholds import runs_for_pfa
+
+log = logging.getLogger(__name__)
+
+Simulator = Callable[..., Recording]
+Extractor = Callable[[Recording, GearboxConfig], pd.DataFrame]
+
+#: Component (and planet) that carries each simulated fault (SPEC §3: planet 1 of the test set).
+FAULT_COMPONENT: dict[str, tuple[str, int | None]] = {
+    "none": ("none", None),
+    "planet-spall": ("planet", 1),
+    "sun-crack": ("sun", None),
+    "ring-spall": ("ring", None),
+    "planet-spall+sun-crack": ("planet", 1),
+}
+DEFAULT_FAULTS = ("planet-spall", "sun-crack", "ring-spall")
+
+
+@dataclass(frozen=True)
+class Scatter:
+    """Spread of the nuisance parameters (relative CVs, degrees, dB, revolutions)."""
+
+    stiffness_cv: float = 0.05
+    damping_cv: float = 0.2
+    gain_cv: float = 0.05
+    angle_sd_deg: float = 2.0
+    snr_db: tuple[float, float] = (20.0, 40.0)
+    tacho_joint_error_rev: tuple[float, float] = (0.0, 2e-3)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One simulated run."""
+
+    index: int
+    seed: int
+    regime: str
+    fault: str
+    severity: float
+    load_nm: float
+    speed_rpm: float | None = None
+    rpm_from: float | None = None
+    rpm_to: float | None = None
+    stiffness_factor: float = 1.0
+    damping_factor: float = 1.0
+    gain: float = 1.0
+    angle_offset_deg: float = 0.0
+    snr_db: float | None = None
+    tacho_joint_error_rev: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return asdict(self)
+
+
+def _envelope(cfg: GearboxConfig) -> tuple[float, float, float, float]:
+    op = cfg.operating
+    if op is None:
+        return 100.0, 1500.0, 300.0, 300.0
+    lo = max(op.rpm_min, 0.2 * op.rpm_max)
+    load_hi = op.load_nm_max if op.load_nm_max > 0 else 300.0
+    return lo, op.rpm_max, op.load_nm_min or load_hi, load_hi
+
+
+def plan_cases(
+    cfg: GearboxConfig,
+    runs: int,
+    *,
+    seed: int = 0,
+    faults: Sequence[str] = ("none",),
+    severities: Sequence[float] = (1.0,),
+    regimes: Sequence[str] = ("stationary", "run-up"),
+    scatter: Scatter | None = None,
+) -> list[Case]:
+    """``runs`` cases per (fault, severity), operating points and scatter drawn from ``seed``."""
+    sc = scatter or Scatter()
+    rng = np.random.default_rng(seed)
+    rpm_lo, rpm_hi, load_lo, load_hi = _envelope(cfg)
+    out: list[Case] = []
+    for fault in faults:
+        for sev in severities if fault != "none" else (0.0,):
+            for _ in range(runs):
+                regime = str(regimes[len(out) % len(regimes)])
+                load = float(rng.uniform(load_lo, load_hi))
+                base = Case(len(out), int(rng.integers(2**31)), regime, fault, float(sev), load)
+                out.append(_operating_point(base, rng, rpm_lo, rpm_hi, sc))
+    return out
+
+
+def _operating_point(
+    case: Case, rng: np.random.Generator, rpm_lo: float, rpm_hi: float, sc: Scatter
+) -> Case:
+    speed_rpm = rpm_from = rpm_to = None
+    if case.regime == "stationary":
+        speed_rpm = float(rng.uniform(rpm_lo, rpm_hi))
+    else:
+        rpm_to = float(rng.uniform(0.5 * (rpm_lo + rpm_hi), rpm_hi))
+        rpm_from = rpm_lo * float(rng.uniform(0.3, 1.0))
+    return replace(
+        case,
+        speed_rpm=speed_rpm,
+        rpm_from=rpm_from,
+        rpm_to=rpm_to,
+        stiffness_factor=float(rng.lognormal(0.0, sc.stiffness_cv)),
+        damping_factor=float(rng.lognormal(0.0, sc.damping_cv)),
+        gain=float(rng.lognormal(0.0, sc.gain_cv)),
+        angle_offset_deg=float(rng.normal(0.0, sc.angle_sd_deg)),
+        snr_db=float(rng.uniform(*sc.snr_db)),
+        tacho_joint_error_rev=float(rng.uniform(*sc.tacho_joint_error_rev)),
+    )
+
+
+def scattered_config(cfg: GearboxConfig, case: Case) -> GearboxConfig:
+    """The config with the case's stiffness, damping and sensor-angle scatter applied."""
+    update: dict[str, Any] = {}
+    if cfg.lpm is not None:
+        mesh = cfg.lpm.mesh.model_copy(
+            update={
+                "sun_planet_stiffness_n_per_m": cfg.lpm.mesh.sun_planet_stiffness_n_per_m
+                * case.stiffness_factor,
+                "ring_planet_stiffness_n_per_m": cfg.lpm.mesh.ring_planet_stiffness_n_per_m
+                * case.stiffness_factor,
+            }
+        )
+        d = cfg.lpm.damping
+        damping = d.model_copy(
+            update={
+                "ratio_low": min(d.ratio_low * case.damping_factor, 0.5),
+                "ratio_high": min(d.ratio_high * case.damping_factor, 0.5),
+            }
+        )
+        update["lpm"] = cfg.lpm.model_copy(update={"mesh": mesh, "damping": damping})
+    sensors = tuple(
+        s.model_copy(update={"angle_deg": s.angle_deg + case.angle_offset_deg})
+        if s.angle_deg is not None
+        else s
+        for s in cfg.sensors
+    )
+    update["sensors"] = sensors
+    return cfg.model_copy(update=update)
+
+
+def _default_simulator() -> Simulator:
+    # looked up at run time: the LPM is optional for everything else in this module
+    fn: Simulator = getattr(importlib.import_module("epicycle.models"), "simulate")  # noqa: B009
+    return fn
+
+
+def _default_extractor(window_revs: int | None) -> Extractor:
+    module = importlib.import_module("epicycle.pipeline.indicators")
+    fn: Extractor = functools.partial(module.indicators, window_revs=window_revs)
+    return fn
+
+
+def simulate_case(
+    cfg: GearboxConfig,
+    case: Case,
+    *,
+    duration_s: float,
+    fs_hz: float,
+    simulate: Simulator | None = None,
+) -> Recording:
+    """Simulate one case (BRIEF ``simulate`` signature) and apply the sensor-gain error."""
+    sim = simulate or _default_simulator()
+    rec = sim(
+        scattered_config(cfg, case),
+        regime=case.regime,
+        fault=case.fault,
+        severity=case.severity,
+        speed_rpm=case.speed_rpm,
+        rpm_from=case.rpm_from,
+        rpm_to=case.rpm_to,
+        load_nm=case.load_nm,
+        duration_s=duration_s,
+        fs_hz=fs_hz,
+        seed=case.seed,
+        noise_snr_db=case.snr_db,
+        tacho_joint_error_rev=case.tacho_joint_error_rev,
+    )
+    scaled = [ch.with_samples(ch.samples * case.gain) for ch in rec.by_quantity("acceleration")]
+    return rec.with_channels(scaled)
+
+
+def case_duration_s(
+    cfg: GearboxConfig,
+    case: Case,
+    duration_s: float,
+    window_revs: int | None,
+    min_windows: int = 3,
+    max_factor: float = 4.0,
+) -> float:
+    """Simulated length giving at least ``min_windows`` windows of ``window_revs`` carrier
+    revolutions at the case's (mean) speed, within ``max_factor`` × ``duration_s``."""
+    if cfg.gearbox is None or window_revs is None:
+        return duration_s
+    from epicycle.kinematics import GearTrain
+
+    rpm = (
+        case.speed_rpm
+        if case.speed_rpm is not None
+        else 0.5 * ((case.rpm_from or 0.0) + (case.rpm_to or 0.0))
+    )
+    carrier_rps = abs(GearTrain.from_config(cfg).ratio("carrier")) * rpm / 60.0
+    if carrier_rps <= 0:
+        return duration_s
+    needed = (min_windows * window_revs + 1) / carrier_rps
+    return float(min(max(duration_s, needed), max_factor * duration_s))
+
+
+def run_cases(
+    cfg: GearboxConfig,
+    cases: Sequence[Case],
+    *,
+    duration_s: float = 4.0,
+    fs_hz: float = 20480.0,
+    simulate: Simulator | None = None,
+    extract: Extractor | None = None,
+    window_revs: int | None = 4,
+) -> pd.DataFrame:
+    """Indicator rows of every case, with ``case``, ``seed``, ``fault``, ``severity`` and the
+    true ``component_true`` / ``planet_true`` columns.
+
+    ``extract`` defaults to the pipeline's ``indicators(rec, cfg, window_revs=window_revs)``.
+    """
+    ext = extract or _default_extractor(window_revs)
+    tables = []
+    skipped = 0
+    for case in cases:
+        length = case_duration_s(cfg, case, duration_s, window_revs)
+        rec = simulate_case(cfg, case, duration_s=length, fs_hz=fs_hz, simulate=simulate)
+        comp, planet = FAULT_COMPONENT.get(case.fault, ("unknown", None))
+        try:
+            raw = ext(rec, cfg)
+        except SignalError as err:
+            # e.g. a slow case with fewer carrier revolutions than one window: the same
+            # recording would be refused in service, so it carries no H0 information
+            log.warning("case %d (%s, %s) skipped: %s", case.index, case.regime, case.fault, err)
+            skipped += 1
+            continue
+        table = raw.assign(
+            case=case.index,
+            seed=case.seed,
+            fault=case.fault,
+            severity=case.severity,
+            component_true=comp,
+            planet_true=planet if planet is not None else -1,
+        )
+        tables.append(table)
+        log.debug("case %d (%s, %s) → %d windows", case.index, case.regime, case.fault, len(table))
+    if not tables:
+        raise SignalError(f"no case of {len(cases)} gave indicator windows")
+    out = pd.concat(tables, ignore_index=True)
+    out.attrs["skipped_cases"] = skipped
+    return out
+
+
+def operating_bins(
+    cfg: GearboxConfig, table: pd.DataFrame | None = None, n_speed: int = 3, n_load: int = 2
+) -> Bins:
+    """Speed × load bins: equal-width speed bins over ``[operating]``, load bins at the
+    quantiles of the simulated ``load_nm`` column (whatever torque the pipeline reports)."""
+    rpm: tuple[float, ...] = ()
+    if cfg.operating is not None:
+        op = cfg.operating
+        rpm = tuple(np.linspace(op.rpm_min, op.rpm_max, n_speed + 1).tolist())
+    load: tuple[float, ...] = ()
+    if table is not None and "load_nm" in table:
+        x = pd.to_numeric(table["load_nm"], errors="coerce").to_numpy(dtype=float)
+        x = x[np.isfinite(x)]
+        if x.size >= 2 * n_load and np.ptp(x) > 0:
+            q = np.quantile(x, np.linspace(0, 1, n_load + 1))
+            span = float(np.ptp(x))
+            q[0], q[-1] = q[0] - span, q[-1] + span  # finite, generous outer edges
+            load = tuple(q.tolist())
+    return Bins(rpm_edges=rpm, load_edges=load)
+
+
+def truth_labels(table: pd.DataFrame) -> list[str]:
+    """Class label (``none``, ``sun``, ``planet1`` …) of every row of a Monte-Carlo table."""
+    return [
+        label_of(str(c), None if int(p) < 0 else int(p))
+        for c, p in zip(table["component_true"], table["planet_true"], strict=True)
+    ]
+
+
+@dataclass(frozen=True)
+class MonteCarloSettings:
+    """Sizes of a Monte-Carlo baseline."""
+
+    runs: int = 60
+    faulty_runs: int = 10
+    seed: int = 0
+    severities: tuple[float, ...] = (0.5, 1.0)
+    faults: tuple[str, ...] = DEFAULT_FAULTS
+    duration_s: float = 4.0
+    fs_hz: float = 20480.0
+    window_revs: int = 4
+    normalise: bool = False
+    pfa_alert: float = 1e-2
+    pfa_alarm: float = 1e-3
+
+
+def monte_carlo_baseline(
+    cfg: GearboxConfig,
+    settings: MonteCarloSettings | None = None,
+    *,
+    rules: RuleSet | None = None,
+    simulate: Simulator | None = None,
+    extract: Extractor | None = None,
+) -> Baseline:
+    """LPM baseline: healthy Monte-Carlo → limits; faulty runs → PD and the classifier."""
+    st = settings or MonteCarloSettings()
+    rules = rules or load_rules()
+    run = functools.partial(
+        run_cases,
+        cfg,
+        duration_s=st.duration_s,
+        fs_hz=st.fs_hz,
+        simulate=simulate,
+        extract=extract,
+        window_revs=st.window_revs,
+    )
+    healthy = run(plan_cases(cfg, st.runs, seed=st.seed))
+    faulty = run(
+        plan_cases(
+            cfg, st.faulty_runs, seed=st.seed + 1, faults=st.faults, severities=st.severities
+        )
+    )
+    prov = Provenance(
+        created_utc=pd.Timestamp.now(tz="UTC").isoformat(timespec="seconds"),
+        package_version=_version(),
+        config_hash=cfg.config_hash(),
+        kind="lpm",
+        seeds=(st.seed, st.seed + 1),
+        runs=st.runs,
+        notes={
+            "windows": len(healthy),
+            "faulty_windows": len(faulty),
+            "skipped_cases": healthy.attrs.get("skipped_cases", 0)
+            + faulty.attrs.get("skipped_cases", 0),
+            "windows_to_check_pfa_alarm": runs_for_pfa(st.pfa_alarm),
+            "settings": asdict(st),
+        },
+    )
+    extractor = (
+        {"kind": "pipeline", "window_revs": st.window_revs}
+        if extract is None
+        else {"kind": getattr(extract, "__name__", "custom")}
+    )
+    base = build_baseline(
+        healthy,
+        faulty=faulty,
+        pfa_alert=st.pfa_alert,
+        pfa_alarm=st.pfa_alarm,
+        bins=operating_bins(cfg, healthy),
+        rules=rules,
+        provenance=prov,
+        extractor=extractor,
+    )
+    both = pd.concat([healthy, faulty], ignore_index=True)
+    clf = train_classifier(both, truth_labels(both), list(base.indicators))
+    return base.model_copy(update={"classifier": clf.to_dict()})
+
+
+def _version() -> str:
+    from epicycle import __version__
+
+    return __version__

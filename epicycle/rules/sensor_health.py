@@ -1,0 +1,259 @@
+"""Sensor health checks that gate machine alarms (never reported as gear faults).
+
+Checks per accelerometer channel (ISO 13374-2 data-quality step; the usual HUMS
+"sensor validation" tests, e.g. Bechhoefer 2011 "Sensor validation in HUMS"):
+
+* ``flat_line`` — the signal does not move: spread below ``flat_rel`` of its level, or most
+  consecutive samples identical (a disconnected or stuck channel);
+* ``clipping`` — many samples sit exactly at the extreme values (a saturated front-end shows
+  flat tops; a continuous signal reaches its maximum only once);
+* ``spikes`` — isolated samples far from their neighbours (residual from a 5-point median
+  filter above ``spike_mad`` robust σ, Hampel filter, Pearson 2002), unlike gear impacts that
+  ring over many samples;
+* ``gaps`` — declared lost data (``Channel.gaps``) above ``max_gap_fraction``.
+
+For the tacho channel: ``tacho_dropout`` (a pulse interval far longer than its neighbours)
+and ``implausible_speed`` (mean speed outside the ``[operating]`` envelope).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from epicycle.config import GearboxConfig
+from epicycle.core import Channel, Recording
+
+
+@dataclass(frozen=True)
+class SensorLimits:
+    """Limits of the sensor checks (dimensionless fractions unless named otherwise)."""
+
+    flat_rel: float = 1e-9
+    flat_repeat_fraction: float = 0.5
+    clip_fraction: float = 1e-3
+    clip_min_samples: int = 5
+    spike_mad: float = 25.0
+    spike_fraction: float = 1e-4
+    max_gap_fraction: float = 0.05
+    tacho_dropout_ratio: float = 2.5
+    speed_margin: float = 0.1
+
+
+@dataclass(frozen=True)
+class SensorFinding:
+    """One failed check."""
+
+    channel: str
+    check: str
+    value: float
+    limit: float
+    blocking: bool
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return asdict(self)
+
+
+def _valid(ch: Channel) -> NDArray[np.float64]:
+    return ch.samples[ch.valid_mask()]
+
+
+def check_flat_line(ch: Channel, lim: SensorLimits) -> SensorFinding | None:
+    """Stuck or disconnected channel."""
+    x = _valid(ch)
+    if x.size < 2:
+        return SensorFinding(ch.name, "flat_line", 0.0, 2, True, f"{ch.name}: no data")
+    spread = float(np.std(x))
+    level = float(np.mean(np.abs(x))) + 1e-300
+    repeat = float(np.mean(np.diff(x) == 0.0))
+    if spread <= lim.flat_rel * level or spread == 0.0 or repeat > lim.flat_repeat_fraction:
+        return SensorFinding(
+            ch.name,
+            "flat_line",
+            repeat,
+            lim.flat_repeat_fraction,
+            True,
+            f"{ch.name}: flat line (std {spread:.3g}, {100 * repeat:.0f} % repeated samples)",
+        )
+    return None
+
+
+def check_clipping(ch: Channel, lim: SensorLimits) -> SensorFinding | None:
+    """Saturated front-end: samples stacked on the extreme values."""
+    x = _valid(ch)
+    if x.size == 0:
+        return None
+    hi, lo = float(x.max()), float(x.min())
+    n_at = int(np.count_nonzero(x == hi) + np.count_nonzero(x == lo))
+    frac = n_at / x.size
+    if n_at >= lim.clip_min_samples and frac > lim.clip_fraction:
+        return SensorFinding(
+            ch.name,
+            "clipping",
+            frac,
+            lim.clip_fraction,
+            True,
+            f"{ch.name}: {n_at} samples at the extremes [{lo:.4g}, {hi:.4g}] (clipping)",
+        )
+    return None
+
+
+def spike_count(x: NDArray[np.float64], threshold_mad: float) -> int:
+    """Isolated outliers by a 5-point Hampel filter (Pearson 2002)."""
+    if x.size < 5:
+        return 0
+    resid = x - ndimage.median_filter(x, size=5, mode="nearest")
+    # about half the residuals are exactly 0 (the sample is its own median): scale on the rest
+    moving = np.abs(resid[resid != 0.0])
+    if moving.size == 0:
+        return 0
+    mad = 1.4826 * float(np.median(moving))
+    big = np.abs(resid) > threshold_mad * mad
+    # isolated: both neighbours are ordinary (a ringing impact keeps its neighbours large)
+    loud = np.abs(resid) > threshold_mad * mad / 3.0
+    near = np.zeros_like(loud)
+    near[1:] |= loud[:-1]
+    near[:-1] |= loud[1:]
+    return int(np.count_nonzero(big & ~near))
+
+
+def check_spikes(ch: Channel, lim: SensorLimits) -> SensorFinding | None:
+    """Isolated spikes (electrical pickup, connector faults)."""
+    count = sum(spike_count(ch.samples[a:b], lim.spike_mad) for a, b in ch.segments())
+    allowed = lim.spike_fraction * ch.n_samples
+    if count > allowed:
+        return SensorFinding(
+            ch.name,
+            "spikes",
+            float(count),
+            allowed,
+            False,
+            f"{ch.name}: {count} isolated spikes above {lim.spike_mad:g} robust σ",
+        )
+    return None
+
+
+def check_gaps(ch: Channel, lim: SensorLimits) -> SensorFinding | None:
+    """Declared lost data."""
+    missing = ch.n_samples - int(ch.valid_mask().sum())
+    if missing == 0:
+        return None
+    frac = missing / max(ch.n_samples, 1)
+    return SensorFinding(
+        ch.name,
+        "gaps",
+        frac,
+        lim.max_gap_fraction,
+        frac > lim.max_gap_fraction,
+        f"{ch.name}: {len(ch.gaps)} gaps, {100 * frac:.1f} % of samples missing",
+    )
+
+
+def pulse_times(ch: Channel) -> NDArray[np.float64]:
+    """Rising mid-level crossings of a tacho pulse train, seconds."""
+    x = _valid(ch)
+    if x.size < 3:
+        return np.zeros(0)
+    mid = 0.5 * (float(x.max()) + float(x.min()))
+    above = ch.samples >= mid
+    idx = np.flatnonzero(~above[:-1] & above[1:]) + 1
+    return ch.t0_s + idx / ch.fs_hz
+
+
+def check_tacho(ch: Channel, cfg: GearboxConfig, lim: SensorLimits) -> list[SensorFinding]:
+    """Tacho dropout and implausible speed."""
+    t = pulse_times(ch)
+    if t.size < 3:
+        return [
+            SensorFinding(
+                ch.name,
+                "tacho_dropout",
+                float(t.size),
+                3,
+                True,
+                f"{ch.name}: only {t.size} tacho pulses",
+            )
+        ]
+    dt = np.diff(t)
+    local = ndimage.median_filter(dt, size=9, mode="nearest")
+    ratio = float(np.max(dt / local))
+    out = []
+    if ratio > lim.tacho_dropout_ratio:
+        out.append(
+            SensorFinding(
+                ch.name,
+                "tacho_dropout",
+                ratio,
+                lim.tacho_dropout_ratio,
+                True,
+                f"{ch.name}: a pulse interval is {ratio:.1f}× its neighbours (missing pulses)",
+            )
+        )
+    speed = _implausible_speed(ch.name, t, cfg, lim)
+    if speed is not None:
+        out.append(speed)
+    return out
+
+
+def _implausible_speed(
+    name: str, t: NDArray[np.float64], cfg: GearboxConfig, lim: SensorLimits
+) -> SensorFinding | None:
+    if cfg.tacho is None or cfg.operating is None:
+        return None
+    rpm = 60.0 * (t.size - 1) / (t[-1] - t[0]) / cfg.tacho.pulses_per_rev
+    if cfg.gearbox is not None:
+        from epicycle.kinematics import GearTrain
+
+        shaft = cfg.operating.shaft or cfg.gearbox.input
+        rpm *= abs(GearTrain.from_config(cfg).ratio(shaft, cfg.tacho.shaft))
+    high = cfg.operating.rpm_max * (1 + lim.speed_margin)
+    if rpm > high:
+        return SensorFinding(
+            name,
+            "implausible_speed",
+            rpm,
+            high,
+            True,
+            f"{name}: mean speed {rpm:.1f} rpm is above the operating envelope ({high:.1f})",
+        )
+    return None
+
+
+def check_recording(
+    rec: Recording, cfg: GearboxConfig, limits: SensorLimits | None = None
+) -> list[SensorFinding]:
+    """All sensor checks on the configured accelerometers and the tacho."""
+    lim = limits or SensorLimits()
+    out: list[SensorFinding] = []
+    for sensor in cfg.sensors:
+        if sensor.channel not in rec:
+            out.append(
+                SensorFinding(
+                    sensor.channel,
+                    "missing",
+                    0.0,
+                    1.0,
+                    True,
+                    f"{sensor.channel}: channel not in {rec.source or 'recording'}",
+                )
+            )
+            continue
+        ch = rec[sensor.channel]
+        flat = check_flat_line(ch, lim)
+        checks = (check_gaps,) if flat else (check_clipping, check_spikes, check_gaps)
+        out.extend([flat] if flat else [])
+        out.extend(f for f in (c(ch, lim) for c in checks) if f is not None)
+    if cfg.tacho is not None and cfg.tacho.channel in rec:
+        out.extend(check_tacho(rec[cfg.tacho.channel], cfg, lim))
+    return out
+
+
+def blocked_sensors(findings: list[SensorFinding]) -> list[str]:
+    """Channels whose findings block machine alarms."""
+    return sorted({f.channel for f in findings if f.blocking})
