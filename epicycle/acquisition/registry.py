@@ -233,6 +233,11 @@ def read(
     fmt = detect_format(p)
     opts = _merged_options(options, config)
     rec = _call_reader(fmt, p, opts)
+    if config is not None and fmt.name == "can-log":
+        # DAQ frames carry no names: channels come back as the DBC names them (acc0, tacho)
+        from epicycle.acquisition.streams import rename_for_config
+
+        rec = rename_for_config(rec, config)
     rec = _postprocess(rec, p, opts, config)
     return rec.with_history(f"read {fmt.name} {p}")
 

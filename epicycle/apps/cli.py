@@ -24,6 +24,9 @@ SUBCOMMANDS = (
     "epicycle.apps.orders_cmd",
     "epicycle.apps.modal_cmd",
     "epicycle.apps.simulate_cmd",
+    "epicycle.apps.baseline_cmd",
+    "epicycle.apps.evaluate_cmd",
+    "epicycle.apps.diagnose_cmd",
     "epicycle.apps.demo",
 )
 

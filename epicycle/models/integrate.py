@@ -309,7 +309,7 @@ def small_blas() -> Iterator[None]:
     slower on a loaded 2-core machine); uses threadpoolctl when installed, else does nothing.
     """
     try:
-        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+        from threadpoolctl import threadpool_limits
     except ImportError:
         yield
         return

@@ -16,9 +16,8 @@ ROOT = Path(__file__).resolve().parents[2]
 MINE = ("epicycle.apps.baseline_cmd", "epicycle.apps.evaluate_cmd")
 
 
-@pytest.fixture(autouse=True)
-def _registered(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(cli, "SUBCOMMANDS", (*cli.SUBCOMMANDS, *MINE))
+def test_commands_are_registered() -> None:
+    assert set(MINE) <= set(cli.SUBCOMMANDS)
 
 
 def _generic_config(tmp_path: Path) -> Path:
