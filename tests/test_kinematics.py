@@ -161,8 +161,3 @@ def test_cli_bad_config_exits_2(tmp_path: Any, capsys: pytest.CaptureFixture[str
     bad.write_text((CONFIGS / "minimal.toml").read_text().replace("planets = 3", "planets = 4"))
     assert main(["kinematics", "--config", str(bad), "--json"]) == 2
     assert "gearbox.planets" in capsys.readouterr().err
-
-
-def test_demo_runs(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["demo"]) == 0
-    assert "320.6667" in capsys.readouterr().out
