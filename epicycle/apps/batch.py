@@ -90,6 +90,7 @@ def run_batch(
     scheduler: str | None = None,
     progress: bool = False,
     label: str = "items",
+    preload: Sequence[str] = (),
 ) -> list[tuple[R | None, str | None]]:
     """Apply ``func`` to each item; return ``(result, error)`` pairs in input order.
 
@@ -108,6 +109,9 @@ def run_batch(
         Show a progress bar on stderr (rich).
     label : str
         What the items are, for the progress bar.
+    preload : sequence of str
+        Modules the pool's fork server imports once, besides ``func``'s own (the heavy ones
+        ``func`` imports lazily), so that workers start warm.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -115,10 +119,18 @@ def run_batch(
         return _run_dask(func, items, scheduler, workers)
     if workers == 1 or len(items) <= 1:
         return [_guarded(func, it) for it in _progress(items, progress, label)]
-    ctx = get_context("spawn")  # fork is unsafe with threaded BLAS and dask in the parent
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_context(func, preload)) as pool:
         futures = [pool.submit(_guarded, func, it) for it in items]
         return [f.result() for f in _progress(futures, progress, label)]
+
+
+def _context(func: Callable[..., Any], preload: Sequence[str]) -> Any:
+    """A forkserver that has imported ``func``'s module once: workers fork from it, so each
+    starts with numpy/scipy/pandas already loaded (a spawned worker re-imports them, seconds
+    per worker). Forking the parent itself is unsafe once BLAS or Dask threads run in it."""
+    ctx = get_context("forkserver")
+    ctx.set_forkserver_preload([func.__module__, *preload])
+    return ctx
 
 
 def _progress(seq: Sequence[Any], enabled: bool, label: str) -> Iterable[Any]:

@@ -60,6 +60,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: Modules a diagnosis worker needs; the pool's fork server imports them once.
+WORKER_PRELOAD = ("epicycle.acquisition", "epicycle.rules", "epicycle.pipeline", "epicycle.models")
+
+
 @dataclass(frozen=True)
 class Job:
     """Everything a worker needs to diagnose one file (picklable)."""
