@@ -20,7 +20,9 @@ FLEET = [
     ("healthy_runup.mat", "run-up", "none"),
     ("healthy_varload.csv", "variable-load", "none"),
     ("ring_varspeed.h5", "variable-speed", "ring-spall"),
+    ("both_rundown.parquet", "run-down", "planet-spall+sun-crack"),
 ]
+RAMPS = {"run-up": "--rpm-from 600 --rpm-to 1500", "run-down": "--rpm-from 1500 --rpm-to 600"}
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +30,7 @@ def fleet(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """Six simulated recordings in five formats, a corrupt file, and a small LPM baseline."""
     folder = tmp_path_factory.mktemp("fleet")
     for name, regime, fault in FLEET:
-        speed = "--rpm-from 600 --rpm-to 1500" if regime == "run-up" else "--speed-rpm 1200"
+        speed = RAMPS.get(regime, "--speed-rpm 1200")
         args = f"simulate --config {BENCH} --regime {regime} --fault {fault} {speed} "
         args += f"--duration 4 --fs 20480 --seed 5 --snr-db 30 --out {folder / name}"
         assert main(args.split()) == 0
@@ -79,6 +81,7 @@ def test_json_contract_and_corrupt_file(fleet: tuple[Path, Path], tmp_path: Path
             assert f["planet"] is None or 1 <= f["planet"] <= 3
         assert all(isinstance(v, float) for v in d["indicators"].values())
     assert by_name["crack_runup.mat"]["operating"]["regime"] == "run-up"
+    assert by_name["both_rundown.parquet"]["operating"]["regime"] == "run-down"
     assert by_name["healthy_stationary.uff"]["operating"]["regime"] == "stationary"
     assert (tmp_path / "rep" / "index.md").is_file()
     assert (tmp_path / "rep" / "healthy_stationary.uff.html").is_file()
