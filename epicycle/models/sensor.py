@@ -108,6 +108,27 @@ def tacho_pulses(
     return TACHO_HIGH_V - high_v if edge == "falling" else high_v
 
 
+def first_edge_index(pulses_v: FloatArray, edge: str = "rising") -> float | None:
+    """Fractional sample index of the first band-start edge of a tacho signal, or ``None``.
+
+    The edge is the first crossing of the mid level (:data:`TACHO_HIGH_V`/2) upward (``edge =
+    "rising"``) or downward (``"falling"``) between two recorded samples, linearly
+    interpolated, as the pipeline's edge detector times pulses (threshold crossing with linear
+    interpolation; Fyfe & Munck 1997, "Analysis of computed order tracking", MSSP 11(2)). A
+    record that starts inside a pulse has no edge at sample 0: that pulse is not "the first
+    tacho pulse" of the recording.
+    """
+    x = np.asarray(pulses_v, dtype=float)
+    mid = 0.5 * TACHO_HIGH_V
+    above = x >= mid
+    cross = (~above[:-1] & above[1:]) if edge == "rising" else (above[:-1] & ~above[1:])
+    hits = np.flatnonzero(cross)
+    if hits.size == 0:
+        return None
+    j = int(hits[0])
+    return j + float((mid - x[j]) / (x[j + 1] - x[j]))
+
+
 def add_noise(signal: FloatArray, snr_db: float | None, rng: np.random.Generator) -> FloatArray:
     """White Gaussian measurement noise at ``snr_db`` (signal RMS over noise RMS, dB)."""
     if snr_db is None:

@@ -15,7 +15,9 @@ deflection ≈ 5 time constants of the lowest mode before t = 0 (:func:`preroll_
 the recording holds no start transient.
 
 The recording holds one acceleration channel per configured ``[[sensors]]`` entry (ring
-tangential acceleration, :mod:`epicycle.models.sensor`), the tacho pulse channel exactly as
+tangential acceleration, :mod:`epicycle.models.sensor`; the sensor sits at ``angle_deg`` in the
+carrier frame at the recording's first tacho pulse, :func:`angle_origin_rad`, as the pipeline
+reads it), the tacho pulse channel exactly as
 ``[tacho]`` configures it, and a ``torque`` channel (sun-shaft torque from the sun meshes of the
 instrumented set).
 """
@@ -48,7 +50,12 @@ from epicycle.models.mesh import MeshFacts, MeshStiffness, build_laws, mesh_fact
 from epicycle.models.modal import modes_of
 from epicycle.models.params import ModelParams, Variant, model_params
 from epicycle.models.scenarios import Scenario, build_scenario
-from epicycle.models.sensor import add_noise, ring_sensor_acceleration, tacho_pulses
+from epicycle.models.sensor import (
+    add_noise,
+    first_edge_index,
+    ring_sensor_acceleration,
+    tacho_pulses,
+)
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -436,8 +443,14 @@ def _sensor_channels(
     k_grid: FloatArray,
     rng: np.random.Generator,
     noise_snr_db: float | None,
+    origin_rad: float = 0.0,
 ) -> list[Channel]:
-    """Ring accelerometer channels (m/s²) of every configured sensor."""
+    """Ring accelerometer channels (m/s²) of every configured sensor.
+
+    ``angle_deg`` is the sensor's angle in the carrier frame at the angle origin (ARCHITECTURE:
+    the first tacho pulse of the recording), where the nominal carrier angle is
+    ``origin_rad`` (:func:`angle_origin_rad`); the sensor is fixed on the ring.
+    """
     s = model.params.sets[model.params.sensor_set]
     asm = model.assembly
     fs = 1.0 / float(motion.times_s[2] - motion.times_s[1])
@@ -448,7 +461,7 @@ def _sensor_channels(
     per_nm = np.array([asm.k_mean[m.column] * float(asm.V[:, m.column] @ q_unit) for _, m in ring])
     nominal = motion.load_nm[1:, None] * per_nm[None, :]
     planets = np.array([m.planet_angle_rad for _, m in ring])
-    carrier = motion.carrier_rad[1:]
+    carrier = motion.carrier_rad[1:] - origin_rad  # carrier angle from the angle origin
     ax, ay, au = resp.acceleration.T
     out = []
     for sensor in cfg.sensors:
@@ -473,6 +486,39 @@ def _sensor_channels(
     return out
 
 
+def _tacho_revs_per_input_rev(model: Model, shaft: str) -> float:
+    """Revolutions of the tacho ``shaft`` per input revolution (planet: relative to the carrier)."""
+    if shaft == "planet":
+        return abs(model.train.ratio("planet") - model.train.ratio("carrier"))
+    return abs(model.train.ratio(shaft))
+
+
+def angle_origin_rad(cfg: GearboxConfig, model: Model, motion: Motion, tacho: Channel) -> float:
+    """Nominal carrier angle (rad) at the recording's angle origin: its first tacho pulse.
+
+    The pipeline sets carrier angle 0 at the first detected tacho edge (at the first whole
+    revolution of the wheel after it for a missing-tooth wheel whose gap lies in the record;
+    :func:`epicycle.pipeline.speed.profile_from_edges`), and ARCHITECTURE measures
+    ``[[sensors]] angle_deg`` from there. A record starting inside a pulse has its first edge
+    one band later, so the origin is taken from the pulses actually recorded
+    (:func:`~epicycle.models.sensor.first_edge_index`). 0 when the record holds no edge.
+    """
+    tc = cfg.tacho
+    if tc is None:
+        return 0.0
+    idx = first_edge_index(tacho.samples, tc.edge)
+    if idx is None:
+        log.warning("simulated tacho %r holds no pulse edge: angle origin at t = 0", tc.channel)
+        return 0.0
+    input_rev = np.interp(idx, np.arange(motion.input_rev.size - 1), motion.input_rev[1:])
+    per_input = _tacho_revs_per_input_rev(model, tc.shaft)
+    shaft_rev = per_input * float(input_rev)
+    if tc.missing_pulses and math.ceil(shaft_rev - 1e-9) <= per_input * motion.input_rev[-1]:
+        shaft_rev = float(math.ceil(shaft_rev - 1e-9))  # index mark: band 0 of the wheel
+    w = model.train.stage.unit_speeds()
+    return 2 * math.pi * abs(w["carrier"] - w["ring"]) * shaft_rev / per_input
+
+
 def _tacho_channel(
     cfg: GearboxConfig, model: Model, motion: Motion, joint_error_rev: float
 ) -> list[Channel]:
@@ -481,9 +527,7 @@ def _tacho_channel(
         return []
     tc = cfg.tacho
     fs = 1.0 / float(motion.times_s[2] - motion.times_s[1])
-    ratio = abs(model.train.ratio(tc.shaft))
-    if tc.shaft == "planet":
-        ratio = abs(model.train.ratio("planet") - model.train.ratio("carrier"))
+    ratio = _tacho_revs_per_input_rev(model, tc.shaft)
     try:
         pulses = tacho_pulses(
             ratio * motion.input_rev[1:],
@@ -633,8 +677,12 @@ def _simulate(
     resp, meshes = run_model(model, motion, k_grid, system, K, gravity=gravity)
     motion, k_grid, resp = _drop_preroll(motion, k_grid, resp, n_pre)
     rng = np.random.default_rng(seed)
-    channels = _sensor_channels(cfg, model, K, motion, resp, meshes, k_grid, rng, noise_snr_db)
-    channels += _tacho_channel(cfg, model, motion, tacho_joint_error_rev)
+    tacho = _tacho_channel(cfg, model, motion, tacho_joint_error_rev)
+    origin = angle_origin_rad(cfg, model, motion, tacho[0]) if tacho else 0.0
+    channels = _sensor_channels(
+        cfg, model, K, motion, resp, meshes, k_grid, rng, noise_snr_db, origin
+    )
+    channels += tacho
     channels.append(_torque_channel(model, motion, resp, meshes, k_grid))
     meta = _metadata(
         cfg,
@@ -657,6 +705,7 @@ def _simulate(
         ),
     )
     meta["preroll_s"] = n_pre / fs_hz
+    meta["angle_origin_carrier_deg"] = math.degrees(origin)
     meta["rpm_min"] = float(scenario.rpm.min())
     meta["rpm_max"] = float(scenario.rpm.max())
     return Recording(channels, source="epicycle.models.simulate", metadata=meta)

@@ -214,18 +214,30 @@ PASS_PHASE_TOLERANCE_DEG = 15.0
 def _sensor_angle(
     phase: tsa.PlanetPassPhase, ctx: PlanetaryContext, state: IndicatorState
 ) -> float:
-    """Configured sensor angle, else the first window's estimate (kept for later windows)."""
+    """Separation angle: the configured sensor angle, else the first window's estimate.
+
+    The configured angle (carrier frame at the first tacho pulse, ARCHITECTURE) fixes which
+    planet is planet 1. Without it the planets are only known up to a cyclic shift, and the
+    windows are centred where the mesh-band envelope peaks (``phase.envelope_angle_deg``),
+    i.e. where the sensor hears each planet best through its local and its global (rigid
+    ring) paths together (McFadden & Smith 1985); ``phase.sensor_angle_deg`` (the geometric
+    pass from the sidebands) is reported next to it. Kept for later windows.
+    """
     if state.sensor_angle_deg is None:
         if ctx.config_sensor_angle_deg is not None:
             state.sensor_angle_deg = float(ctx.config_sensor_angle_deg)
             state.sensor_angle_source = "config"
             _check_config_angle(phase, state.sensor_angle_deg, ctx.stage.n_planets)
         else:
-            state.sensor_angle_deg = phase.sensor_angle_deg
+            env = phase.envelope_angle_deg
+            state.sensor_angle_deg = phase.sensor_angle_deg if env is None else env
             state.sensor_angle_source = "estimated"
             log.info(
-                "sensor angle estimated from the planet-pass modulation: %.1f° (mod %.0f°)",
+                "sensor angle estimated from the data: planet-pass %s %.1f°, mesh-band envelope "
+                "peak %.1f° (used for the separation; mod %.0f°)",
+                phase.method,
                 phase.sensor_angle_deg,
+                state.sensor_angle_deg,
                 360.0 / ctx.stage.n_planets,
             )
     return state.sensor_angle_deg
@@ -236,12 +248,14 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
     if phase.modulation >= MIN_PASS_MODULATION and off > PASS_PHASE_TOLERANCE_DEG:
         log.warning(
             "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
-            "phase of the data (%.1f°, modulation %.2f): check [[sensors]] angle_deg and the "
-            "tacho reference, planet separation depends on it",
+            "phase of the data (%.1f° from the %s, modulation %.2f): check [[sensors]] "
+            "angle_deg (carrier frame at the first tacho pulse) and the tacho reference, "
+            "planet separation depends on it",
             config_deg,
             off,
             360.0 / n,
             phase.sensor_angle_deg,
+            phase.method,
             phase.modulation,
         )
 

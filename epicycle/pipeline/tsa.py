@@ -115,12 +115,18 @@ class PlanetPassPhase:
     ``sensor_angle_deg`` is in the carrier frame convention of the config, known modulo
     360/N degrees (identical planets cannot be told apart by the envelope);
     ``modulation`` is |c_N|/c_0 of the envelope (0 = no planet-pass modulation); ``source`` is
-    ``"config"`` or ``"estimated"``.
+    ``"config"`` or ``"estimated"``; ``method`` says which estimator gave the angle
+    (``"sidebands"`` or ``"envelope"``, :func:`planet_pass_phase`); ``envelope_angle_deg`` is
+    where the mesh-band envelope peaks (:func:`envelope_pass_phase`): the geometric pass when
+    the sensor hears each planet only through its local path, shifted by the interference
+    with the rigid-body ring motion otherwise (None when not computed).
     """
 
     sensor_angle_deg: float
     modulation: float
     source: str
+    method: str = "envelope"
+    envelope_angle_deg: float | None = None
 
 
 # --------------------------------------------------------------------------- kinematics
@@ -345,19 +351,36 @@ def carrier_tsa(sig: AngleSignal, stage: PlanetaryStage) -> SyncAverage:
 # --------------------------------------------------------------------------- planet pass phase
 
 
-def estimate_planet_pass_phase(sig: AngleSignal, stage: PlanetaryStage) -> PlanetPassPhase:
-    """Sensor angle from the phase of the N-th carrier order of the TSA's mesh-band envelope.
+#: Carrier orders q = k − h·M next to each mesh harmonic that the rigid-body motion of the ring
+#: occupies: its rotation (q = 0) and translation (q = ±1) (Parker & Lin 2004).
+RIGID_RING_ORDERS = 1
+#: Branch contrast (S(β̂) − S(β̂ + 180°/N))/S(β̂) below which the sidebands cannot tell a pass
+#: from the mid-point between two passes (transmission window wider than the planet spacing).
+MIN_SIDEBAND_CONTRAST = 0.15
+#: Noise contrast 2·√(E_noise/E): about 2.5 times the contrast seen on noise-dominated lines.
+NOISE_CONTRAST_FACTOR = 2.0
+#: Grid points per 360°/N of the sideband phase search (then parabolic refinement).
+PHASE_GRID_POINTS = 2400
 
-    The amplitude seen by a ring sensor peaks when a planet passes it (McFadden & Smith 1985,
-    Proc. IMechE C 199), so the envelope E(θ) of the carrier TSA's mesh band is a train of N
-    lobes centred on θ_n = (β − α_n)/2π. For equally spaced planets its N-th Fourier
-    coefficient c_N has phase −N(β − α_1), hence β = α_1 − arg(c_N)/N (mod 360°/N).
+
+def estimate_planet_pass_phase(sig: AngleSignal, stage: PlanetaryStage) -> PlanetPassPhase:
+    """Sensor angle β from the planet-pass sidebands (or envelope) of the carrier TSA.
+
+    See :func:`planet_pass_phase`.
     """
     return planet_pass_phase(carrier_tsa(sig, stage), stage)
 
 
-def planet_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> PlanetPassPhase:
-    """:func:`estimate_planet_pass_phase` from an already computed carrier TSA."""
+def envelope_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> tuple[float, float]:
+    """(β in degrees, modulation |c_N|/c_0) from the TSA's mesh-band envelope.
+
+    The amplitude seen by a ring sensor peaks when a planet passes it (McFadden & Smith 1985,
+    Proc. IMechE C 199), so the envelope E(θ) of the carrier TSA's mesh band is a train of N
+    lobes centred on θ_n = (β − α_n)/2π. For equally spaced planets its N-th Fourier
+    coefficient c_N has phase −N(β − α_1), hence β = α_1 − arg(c_N)/N (mod 360°/N). Exact for
+    any symmetric transmission window, but biased by vibration every sensor position sees
+    (rigid-body ring motion), which interferes with the passing planet's.
+    """
     m = tsa.teeth
     n = stage.n_planets
     spec = np.fft.fft(tsa.samples)
@@ -368,10 +391,128 @@ def planet_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> PlanetPassPhas
     c_n = np.mean(env * np.exp(-2j * np.pi * n * theta))
     c_0 = float(np.mean(env))
     beta = math.degrees(stage.planet_angles_rad[0]) - math.degrees(np.angle(c_n)) / n
+    return float(np.mod(beta, 360.0)), float(abs(c_n) / c_0) if c_0 > 0 else 0.0
+
+
+def _equally_spaced(stage: PlanetaryStage) -> bool:
+    step = np.diff(np.r_[stage.planet_angles_rad, stage.planet_angles_rad[0] + 2 * math.pi])
+    return bool(np.allclose(step, 2 * math.pi / stage.n_planets, atol=1e-6))
+
+
+def _sideband_lines(n_samples: int, m: int, n: int) -> list[tuple[int, NDArray[np.int_]]]:
+    """Per mesh harmonic h: the planet-pass lines k ≡ 0 (mod N), 1 < |k − h·M| < 2N, k < L/2."""
+    out = []
+    for h in range(1, n_samples // (2 * m) + 1):
+        k = np.arange(h * m - 2 * n + 1, h * m + 2 * n)
+        k = k[(k % n == 0) & (np.abs(k - h * m) > RIGID_RING_ORDERS) & (k < n_samples // 2)]
+        if k.size:
+            out.append((h, k))
+    return out
+
+
+@dataclass(frozen=True)
+class SidebandPhase:
+    """Result of :func:`sideband_pass_phase`.
+
+    ``sensor_angle_deg`` maximises the sideband score S(β); ``contrast`` is
+    (S(β̂) − S(β̂ + 180°/N))/S(β̂), how well the lines tell a pass from the mid-point between
+    two passes; ``noise_contrast`` = 2·√(E_noise/E), a bound on the contrast the residual noise
+    alone can produce (E, E_noise: energy of the lines used in the average and in its
+    even/odd half-difference).
+    """
+
+    sensor_angle_deg: float
+    contrast: float
+    noise_contrast: float
+
+
+def sideband_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> SidebandPhase | None:
+    """Sensor angle β from the phase progression of the planet-pass sidebands.
+
+    A ring sensor weighting each planet's mesh vibration by a transmission window w of the
+    carrier angle (McFadden & Smith 1985) receives, for equally spaced, sequentially phased
+    planets, only carrier orders k ≡ 0 (mod N) around each mesh harmonic h·M, with
+    X(k) = N·F_h·W_q·e^{ikα_1}·e^{−iqβ}, q = k − h·M (W_q: Fourier coefficients of w). The
+    rigid-body ring motion (rotation and translation, which every sensor position sees) falls
+    on q = 0, ±1 only (the ring's rotation is excited where h·Z_r ≡ 0, its translation where
+    h·Z_r ± 1 ≡ 0 (mod N): Parker & Lin 2004, "Mesh phasing relationships in planetary and
+    epicyclic gears", J. Mech. Des. 126; a translation whirling at the mesh frequency in the
+    carrier frame reaches a fixed sensor at carrier order h·M ± 1), and its dynamic phase,
+    which depends on load and speed, biases the envelope. Those lines are left out; β
+    maximises S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|², which assumes W_q > 0 for |q| < 2N
+    (the main lobe of a smooth window no wider than the planet spacing, e.g. SPEC §3's Hann
+    lobe). ``None`` when the planets are not equally spaced or no line is available.
+    """
+    if not _equally_spaced(stage):
+        return None
+    lines = _sideband_lines(tsa.samples.size, tsa.teeth, stage.n_planets)
+    if not lines:
+        return None
+    spec = np.fft.fft(tsa.samples) / tsa.samples.size
+    step = 2 * math.pi / stage.n_planets / PHASE_GRID_POINTS
+    beta = np.arange(PHASE_GRID_POINTS, dtype=np.float64) * step
+    score = _sideband_score(spec, lines, stage, tsa.teeth, beta)
+    best = int(np.argmax(score))
+    if score[best] <= 0.0:
+        return None
+    opposite = score[(best + PHASE_GRID_POINTS // 2) % PHASE_GRID_POINTS]
+    used = np.concatenate([k for _, k in lines])
+    noise = np.fft.fft(tsa.noise_samples, n=tsa.samples.size) / tsa.samples.size
+    e_ratio = float(np.sum(np.abs(noise[used]) ** 2) / np.sum(np.abs(spec[used]) ** 2))
+    peak = beta[best] + _parabolic_offset(score, best, step)
+    return SidebandPhase(
+        sensor_angle_deg=math.degrees(peak),
+        contrast=float((score[best] - opposite) / score[best]),
+        noise_contrast=NOISE_CONTRAST_FACTOR * math.sqrt(e_ratio),
+    )
+
+
+def _sideband_score(
+    spec: NDArray[np.complex128],
+    lines: list[tuple[int, NDArray[np.int_]]],
+    stage: PlanetaryStage,
+    mesh: int,
+    beta: FloatArray,
+) -> FloatArray:
+    """S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|² on the grid ``beta`` (rad)."""
+    score = np.zeros(beta.size)
+    alpha1 = stage.planet_angles_rad[0]
+    for h, k in lines:
+        y = spec[k] * np.exp(-1j * k * alpha1)
+        score += np.abs(np.exp(1j * np.outer(beta, k - h * mesh)) @ y) ** 2
+    return score
+
+
+def _parabolic_offset(score: FloatArray, i: int, step: float) -> float:
+    """Sub-grid offset of a periodic grid maximum (parabola through 3 points), grid units·step."""
+    a, b, c = score[i - 1], score[i], score[(i + 1) % score.size]
+    den = a - 2 * b + c
+    return float(0.5 * (a - c) / den * step) if den < 0 else 0.0
+
+
+def planet_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> PlanetPassPhase:
+    """Sensor angle β (mod 360°/N) of a carrier TSA: planet-pass sidebands, else envelope.
+
+    The sideband estimate (:func:`sideband_pass_phase`) is immune to the rigid-body ring
+    motion a real ring sensor also sees; it is used when its branch contrast reaches both
+    :data:`MIN_SIDEBAND_CONTRAST` and the contrast the TSA noise alone could give. Otherwise
+    (a transmission window wider than the planet spacing puts nearly all planet-pass energy
+    on the lines next to the mesh harmonics; noise; unequally spaced planets) the mesh-band
+    envelope phase (:func:`envelope_pass_phase`) is used. ``modulation`` is always the
+    envelope's |c_N|/c_0.
+    """
+    env_beta, modulation = envelope_pass_phase(tsa, stage)
+    side = sideband_pass_phase(tsa, stage)
+    if side is not None and side.contrast >= max(MIN_SIDEBAND_CONTRAST, side.noise_contrast):
+        beta, method = float(np.mod(side.sensor_angle_deg, 360.0)), "sidebands"
+    else:
+        beta, method = env_beta, "envelope"
     return PlanetPassPhase(
-        sensor_angle_deg=float(np.mod(beta, 360.0)),
-        modulation=float(abs(c_n) / c_0) if c_0 > 0 else 0.0,
+        sensor_angle_deg=beta,
+        modulation=modulation,
         source="estimated",
+        method=method,
+        envelope_angle_deg=env_beta,
     )
 
 
