@@ -7,7 +7,7 @@ speed, 0.39·fs), plus the 130-band zebra-tape tacho on the carrier.
 * **Resampling alone** — both methods interpolate the same accelerometer samples at the same
   angle-uniform times (4096 samples per carrier revolution): the reference is a per-sample
   ``scipy.interpolate.CubicSpline`` of the signal; epicycle is
-  :func:`epicycle.pipeline.resample.bandlimited_interpolate` (quintic B-spline, no band limit
+  :func:`epicycle.pipeline.resample.bandlimited_interpolate` (cubic B-spline, no band limit
   needed here). Accuracy: RMS error against the analytic signal at those times, per tone.
 * **Chain** — tacho edges → SpeedProfile → order_track (1024/rev, default max order, with
   anti-aliasing) → order map, as a multiple of real time.

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft as sp_fft
 from numpy.typing import ArrayLike
 
 from epicycle.core import AngleSignal, FloatArray
@@ -27,16 +28,26 @@ from epicycle.errors import SignalError
 from epicycle.pipeline.spectra import OrderSpectrum, order_spectrum
 
 
-def analytic_band(x: ArrayLike, rate: float, band: tuple[float, float]) -> np.ndarray:
-    """Analytic signal of ``x`` restricted to ``band`` (same unit as ``rate``), full length."""
+def analytic_band(
+    x: ArrayLike, rate: float, band: tuple[float, float], *, linear: bool = False
+) -> np.ndarray:
+    """Analytic signal of ``x`` restricted to ``band`` (same unit as ``rate``), full length.
+
+    The ideal band-pass is applied in the FFT domain, circularly (right for a signal periodic
+    over the record, e.g. whole revolutions of a stationary run) or, with ``linear=True``, on
+    the record zero-padded to twice its length, so that the two ends do not leak into each
+    other (a run-up's first and last revolutions are different signals).
+    """
     y = np.asarray(x, dtype=np.float64)
     lo, hi = band
     if not 0 <= lo < hi <= rate / 2:
         raise SignalError(f"band {band} must satisfy 0 <= low < high <= {rate / 2}")
-    spectrum = np.fft.fft(y - y.mean())
-    f = np.fft.fftfreq(y.size, 1.0 / rate)
-    keep = (f >= lo) & (f <= hi)
-    return np.asarray(np.fft.ifft(np.where(keep, 2.0 * spectrum, 0.0)), dtype=np.complex128)
+    n_fft = sp_fft.next_fast_len(2 * y.size if linear else y.size, real=True)
+    spectrum = sp_fft.rfft(y - y.mean(), n_fft)
+    f = sp_fft.rfftfreq(n_fft, 1.0 / rate)
+    full = np.zeros(n_fft, dtype=np.complex128)
+    full[: spectrum.size] = np.where((f >= lo) & (f <= hi), 2.0 * spectrum, 0.0)
+    return np.asarray(sp_fft.ifft(full)[: y.size], dtype=np.complex128)
 
 
 def envelope_spectrum(

@@ -62,8 +62,10 @@ KNOTS_PER_PULSE = 4
 MIN_TACHO_QUALITY = 0.5
 #: Revolutions needed before a tape-joint (per-band) correction is learnt.
 MIN_REVS_FOR_JOINT = 4
-#: Stride of the subset the automatic levels are taken from.
+#: Stride of the subset the automatic levels are taken from, and the subset size beyond which
+#: blocks are used instead (percentiles of 2^16 samples of a pulse train suffice).
 _LEVEL_STRIDE = 8
+_LEVEL_SUBSET = 1 << 16
 #: Trigger levels as fractions of the pulse swing (hysteresis band) and the timing level.
 _LOW_LEVEL, _MID_LEVEL, _HIGH_LEVEL = 0.3, 0.5, 0.7
 #: Intervals around each pulse used for the running reference period.
@@ -133,8 +135,7 @@ def detect_edges(
         raise SignalError(f"tacho edge must be 'rising' or 'falling', got {edge!r}")
     if edge == "falling":
         x = -x
-    # levels from a strided subset: percentiles of 1/8 of a pulse train are as good
-    subset = x[::_LEVEL_STRIDE] if x.size > 64 * _LEVEL_STRIDE else x
+    subset = _level_subset(x)
     subset = subset[np.isfinite(subset)]
     if subset.size < 4:
         return np.empty(0)
@@ -151,6 +152,17 @@ def detect_edges(
     state = _schmitt_state(x, levels[0], levels[2])
     switch_on = np.flatnonzero(np.diff(state.astype(np.int8)) == 1) + 1
     return t0_s + _mid_crossings(x, switch_on, levels[1]) / fs_hz
+
+
+def _level_subset(x: FloatArray) -> FloatArray:
+    """Samples the automatic levels are taken from: every 8th sample, or on long records
+    2^16 samples in 64 evenly spread contiguous blocks (contiguous, so that a pulse period
+    commensurate with a stride cannot hide one of the two levels)."""
+    if x.size <= _LEVEL_STRIDE * _LEVEL_SUBSET:
+        return x[::_LEVEL_STRIDE] if x.size > 64 * _LEVEL_STRIDE else x
+    block = _LEVEL_SUBSET // 64
+    starts = np.linspace(0, x.size - block, 64).astype(np.int64)
+    return np.asarray(x[starts[:, None] + np.arange(block)].ravel())
 
 
 def _edges_py(x: FloatArray, low: float, mid: float, high: float, out: FloatArray) -> int:
@@ -328,15 +340,23 @@ def band_errors(train: PulseTrain) -> FloatArray:
     if not seen.any():
         return errors
     # bands never seen (missing teeth) keep their nominal position
-    errors[seen] = np.nanmedian(table[:, seen], axis=0)
+    errors[seen] = _column_median(table[:, seen])
     errors[seen] -= errors[seen].mean()
     # keep only errors that stand out of their own scatter (hard threshold at 3σ of the
     # median): a correction built from noise would add once-per-rev sidebands of its own
-    spread = np.nanmedian(np.abs(table[:, seen] - np.nanmedian(table[:, seen], axis=0)), axis=0)
+    spread = _column_median(np.abs(table[:, seen] - _column_median(table[:, seen])))
     count = np.count_nonzero(np.isfinite(table[:, seen]), axis=0)
     sigma = 1.4826 * spread * np.sqrt(np.pi / 2.0 / count)
     errors[seen] = np.where(np.abs(errors[seen]) > _SIGNIFICANCE * sigma, errors[seen], 0.0)
     return errors
+
+
+def _column_median(table: FloatArray) -> FloatArray:
+    """Median of each column ignoring NaN (plain median when there is none: numpy's nanmedian
+    of short columns goes through masked arrays and is ~10× slower)."""
+    if np.isnan(table).any():
+        return np.asarray(np.nanmedian(table, axis=0), dtype=np.float64)
+    return np.asarray(np.median(table, axis=0), dtype=np.float64)
 
 
 def _one_rev_moving_average(x: FloatArray, period: int) -> FloatArray:

@@ -20,6 +20,10 @@ spirit of the pitch-tracking harmonic sum, Hermes 1988, JASA 83):
 4. The speed path maximises the summed comb score minus a quadratic penalty on relative
    speed jumps between frames (Viterbi), refined per frame by parabolic interpolation, and is
    integrated to angle → ``SpeedProfile(source="vibration")``.
+4b. The angle is refined (:data:`PHASE_PASSES` times) from the phases of the comb lines in the
+   angle domain, fused over all clean lines by re-weighted least squares
+   (:func:`refine_by_phase`): one line's phase also follows its own transfer path (a line
+   crossing a resonance turns by up to π), a true angle error moves all lines ∝ order.
 5. Confidence = ridge prominence: median over frames of the strongest comb line's level above
    the band median (dB), mapped linearly from 6 dB (0) to 26 dB (1) → ``quality``.
 """
@@ -61,6 +65,8 @@ COARSE_JUMPS = 8
 REFINE_SPAN = 0.015
 #: Phase-demodulation refinement passes.
 PHASE_PASSES = 2
+#: Band SNR (power ratio) a comb line needs to take part in the phase refinement.
+MIN_LINE_SNR = 4.0
 #: Mesh harmonics in the comb.
 COMB_HARMONICS = 3
 
@@ -356,62 +362,117 @@ def tacholess_profile(
 
 
 def refine_by_phase(ch: Channel, profile: SpeedProfile, orders: ArrayLike) -> SpeedProfile:
-    """Angle correction from the phase of the cleanest comb line (Urbanek et al. 2013, step 2).
+    """Angle correction fused from the phases of all clean comb lines (multi-order).
 
-    The channel is resampled with ``profile``; the comb order whose line stands highest above
-    its order neighbourhood (×order, for precision) is band-passed in the angle domain (±40 %
-    of the distance to the nearest other comb order, at most ±1.5 orders); the deviation of
-    its analytic phase from 2π·o·θ is the angle error times 2π·o, added to the angle.
+    The channel is resampled with ``profile``; every comb order is band-passed in the angle
+    domain (±40 % of the distance to the nearest other comb order, at most ±1.5 orders;
+    zero-padded, non-circular filtering) and the deviation of its analytic phase from
+    2π·o·θ, divided by 2π·o, is one estimate of the angle error (Urbanek et al. 2013, step 2;
+    Bonnardot et al. 2005, "Use of the acceleration signal of a gearbox in order to perform
+    angular resampling (with limited speed fluctuation)", MSSP 19). The estimates are fused
+    by re-weighted least squares (:func:`_fused_angle_error`; multi-order fusion as in
+    Leclère, André & Antoni 2016, "A multi-order probabilistic approach for Instantaneous
+    Angular Speed tracking", MSSP 81): a single line's phase also carries its transfer path
+    (a line crossing a resonance turns by up to π), which differs from line to line, while
+    a true angle error moves every line in proportion to its order. Before and after the
+    resampled whole revolutions the previous profile is kept, shifted by the end corrections.
+
+    Raises
+    ------
+    SignalError
+        Fewer than 4 revolutions, no clean comb line, or a non-monotone corrected angle.
     """
     o = np.unique(np.atleast_1d(np.asarray(orders, dtype=np.float64)))
+    halves = _band_halves(o)
     spr = 1 << max(6, math.ceil(math.log2(4.0 * o.max())))
     sig = resample_channel(ch, profile, spr, 1.3 * o.max() if 1.3 * o.max() < spr / 2 else None)
     if sig.n_revs < 4:
         raise SignalError(f"{sig.n_revs} revolutions are too few for phase refinement")
     spec = order_spectrum(sig, max_order=1.3 * o.max())
-    gaps = np.array(
-        [np.min(np.abs(np.delete(o, i) - v)) if o.size > 1 else 3.0 for i, v in enumerate(o)]
-    )
-    halves = np.minimum(1.5, 0.4 * gaps)
-    pick = _cleanest_line(spec.orders, spec.amplitude, o, halves)
-    best, half = float(o[pick]), float(halves[pick])
+    snr = _band_snr(spec.orders, spec.amplitude, o, halves)
+    use = snr >= MIN_LINE_SNR
+    if not np.any(use):
+        raise SignalError("no clean comb line inside the resampled band")
     n = sig.n_revs * spr
-    z = analytic_band(sig.samples[:n], float(spr), (best - half, best + half))
     theta = sig.angle_rev[:n]
-    deviation = np.unwrap(np.angle(z) - 2 * np.pi * best * theta)
-    deviation -= np.median(deviation)
-    corrected = theta + deviation / (2 * np.pi * best)
+    delta = _fused_angle_error(sig.samples[:n], spr, theta, o[use], halves[use], snr[use])
+    log.debug("tacholess: phase refinement fused orders %s", o[use])
+    return _corrected_profile(profile, sig.times_s[:n], theta + delta, delta, spr)
+
+
+def _band_halves(o: FloatArray) -> FloatArray:
+    """Half-width of each comb line's band: 40 % of the gap to its nearest neighbour, ≤ 1.5."""
+    if o.size == 1:
+        return np.array([1.5])
+    gaps = np.array([np.min(np.abs(np.delete(o, i) - v)) for i, v in enumerate(o)])
+    return np.asarray(np.minimum(1.5, 0.4 * gaps), dtype=np.float64)
+
+
+def _fused_angle_error(
+    x: FloatArray, spr: int, theta: FloatArray, o: FloatArray, half: FloatArray, snr: FloatArray
+) -> FloatArray:
+    """Fused angle error, rev (zero median): inverse-variance weighted mean of the lines.
+
+    Start weights SNR·o²; then each line is re-weighted by the inverse mean square of its
+    deviation from the fusion of the *other* lines (leave-one-out, so a dominant line cannot
+    vouch for itself): a line whose phase also wanders with its own path — a resonance, an
+    interfering sideband — is trusted less (one re-weighting step of iteratively
+    re-weighted least squares).
+    """
+    errors = np.empty((o.size, theta.size))
+    for k, (v, h) in enumerate(zip(o, half, strict=True)):
+        z = analytic_band(x, float(spr), (max(v - h, 0.0), v + h), linear=True)
+        phase = np.unwrap(np.angle(z) - 2 * np.pi * v * theta)
+        errors[k] = (phase - np.median(phase)) / (2 * np.pi * v)
+    weights = snr * o**2
+    if o.size > 2:
+        total = weights @ errors
+        others = (total[None, :] - weights[:, None] * errors) / (weights.sum() - weights)[:, None]
+        spread = np.mean((errors - others) ** 2, axis=1)
+        weights = 1.0 / np.maximum(spread, 1e-12 * np.max(spread) + 1e-300)
+    return np.asarray(weights @ errors / weights.sum(), dtype=np.float64)
+
+
+def _corrected_profile(
+    profile: SpeedProfile, times_s: FloatArray, angle_rev: FloatArray, delta: FloatArray, spr: int
+) -> SpeedProfile:
+    """Knots every 1/16 rev of the corrected angle; outside the resampled span (the partial
+    first and last revolution) the previous profile, shifted by the end corrections."""
     step = max(1, spr // 16)
-    knots_t, knots_a = sig.times_s[:n:step], corrected[::step]
+    knots_t, knots_a = times_s[::step], angle_rev[::step]
+    gap = knots_t[1] - knots_t[0] if knots_t.size > 1 else 0.0
+    head = profile.times_s < knots_t[0] - gap
+    tail = profile.times_s > knots_t[-1] + gap
+    knots_t = np.concatenate((profile.times_s[head], knots_t, profile.times_s[tail]))
+    knots_a = np.concatenate(
+        (profile.angle_rev[head] + delta[0], knots_a, profile.angle_rev[tail] + delta[-1])
+    )
     if np.any(np.diff(knots_a) <= 0):
         raise SignalError("phase-refined angle is not monotone")
-    log.debug("tacholess: phase refinement on order %.3f", best)
     return SpeedProfile(
         profile.shaft, knots_t, knots_a, source="vibration", quality=profile.quality
     )
 
 
-def _cleanest_line(
+def _band_snr(
     orders: FloatArray, amplitude: FloatArray, comb: FloatArray, half: FloatArray
-) -> int:
-    """Index of the comb line giving the most precise angle: max of o·√(band SNR).
+) -> FloatArray:
+    """Band SNR of each comb line (0 where it cannot be measured).
 
-    Band SNR = power within ±half of the order (a smeared line keeps its power there) over
-    the median power density of the ±3-order neighbourhood outside the band, times the band
-    width (angle error ∝ 1/(o·SNR) for phase demodulation).
+    Power within ±half of the order (a smeared line keeps its power there) over the median
+    power density of the ±3-order neighbourhood outside the band times the band width; the
+    phase-noise variance of the line is ∝ 1/SNR.
     """
     power = amplitude**2
-    scores = np.full(comb.size, -np.inf)
+    out = np.zeros(comb.size)
     for i, (o, h) in enumerate(zip(comb, half, strict=True)):
         band = np.abs(orders - o) <= h
         near = (np.abs(orders - o) <= 3.0) & ~band
         if np.count_nonzero(band) < 2 or np.count_nonzero(near) < 4:
             continue
         noise = max(float(np.median(power[near])) * np.count_nonzero(band), 1e-300)
-        scores[i] = np.log(o) + 0.5 * np.log(max(power[band].sum(), 1e-300) / noise)
-    if not np.any(np.isfinite(scores)):
-        raise SignalError("no comb line inside the resampled band")
-    return int(np.argmax(scores))
+        out[i] = float(power[band].sum()) / noise
+    return out
 
 
 def tacholess_from_config(rec: Recording, cfg: GearboxConfig) -> SpeedProfile:

@@ -145,3 +145,59 @@ def test_spline_kernels_match_scipy_ndimage(monkeypatch: pytest.MonkeyPatch) -> 
     np.testing.assert_allclose(resample.spline_interpolate(y, pos), fast, atol=1e-12)
     # interpolating spline: exact at the samples
     np.testing.assert_allclose(fast[[0, -1]], y[[0, -1]], atol=1e-12)
+
+
+def test_fir_lowpass_against_direct_convolution() -> None:
+    """The block FIR equals a per-sample direct convolution with odd-reflected ends."""
+    from epicycle.pipeline.resample import _kaiser_lowpass, fir_lowpass
+
+    rng = np.random.default_rng(3)
+    x = np.cumsum(rng.normal(size=700))  # a drifting record: the end handling matters
+    taps = _kaiser_lowpass(0.1, 0.15)
+    half = taps.size // 2
+    got = fir_lowpass(x, 0.1, 0.15, step=3)
+
+    def sample(k: int) -> float:  # odd reflection about the end samples
+        if k < 0:
+            return 2 * x[0] - x[-k]
+        if k >= x.size:
+            return 2 * x[-1] - x[2 * (x.size - 1) - k]
+        return float(x[k])
+
+    expected = [
+        sum(taps[j] * sample(i + half - j) for j in range(taps.size)) for i in range(0, x.size, 3)
+    ]
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(x).max())
+
+
+def test_fir_lowpass_band_edges() -> None:
+    """Pass band flat to 1e-4 up to the pass edge; stop band below −95 dB."""
+    from epicycle.pipeline.resample import fir_lowpass
+
+    n = 40_000
+    k = np.arange(n)
+    for cycles, gain in ((0.02, 1.0), (0.1, 1.0), (0.125, 0.0), (0.3, 0.0)):
+        x = np.cos(2 * np.pi * cycles * k + 0.3)
+        y = fir_lowpass(x, 0.1, 0.12)[2000:-2000]
+        amp = np.sqrt(2 * np.mean(y**2))
+        if gain:
+            assert amp == pytest.approx(1.0, abs=1e-4)
+        else:
+            assert 20 * np.log10(amp) < -95.0
+
+
+@pytest.mark.parametrize("duration_s", [3.0, 0.25])  # block FIR, and FFT filter on a short record
+def test_alias_rejected_when_the_band_is_too_wide_to_decimate(
+    duration_s: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Band edge above fs/16 (no decimation possible): the anti-alias filter still runs."""
+    from epicycle.pipeline import resample
+
+    monkeypatch.setattr(resample, "ANTI_ALIAS_WITHOUT_DECIMATION", True)
+    angle = run_up(8.0, 8.0 + 2.0 * duration_s / 3.0, duration_s)
+    tone = lambda th: np.cos(2 * np.pi * 20 * th) + np.cos(2 * np.pi * 1100 * th)  # noqa: E731
+    sig = _tracked(angle, duration_s, tone, spr=512, max_order=200.0)
+    spec = order_spectrum(sig, max_order=200.0)
+    assert spec.amplitude[np.argmin(np.abs(spec.orders - 20))] == pytest.approx(1.0, rel=0.005)
+    others = spec.amplitude[np.abs(spec.orders - 20) > 1]
+    assert 20 * np.log10(others.max()) < -60.0

@@ -10,7 +10,7 @@ from epicycle.core import Channel, Recording
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
 from epicycle.pipeline.speed import speed_profile
-from epicycle.pipeline.tacholess import _viterbi, comb_orders, track_speed
+from epicycle.pipeline.tacholess import _fused_angle_error, _viterbi, comb_orders, track_speed
 from tests.pipeline_speed import analog_tacho, run_up
 
 FS = 8192.0
@@ -71,6 +71,31 @@ def test_failed_tacho_falls_back_to_vibration(bench_config: GearboxConfig) -> No
     np.testing.assert_allclose(prof.rpm_at([3.0]), 60 * 3.5, rtol=0.003)
 
 
+@pytest.mark.parametrize(("f0_hz", "f1_hz", "seed"), [(2.0, 4.0, 0), (3.0, 3.5, 1)])
+def test_line_crossing_a_resonance_does_not_bias_the_angle(
+    bench_config: GearboxConfig, f0_hz: float, f1_hz: float, seed: int
+) -> None:
+    """The strongest comb line (195) turns its phase by π mid-record, as a line crossing a
+    structural resonance does; the angle must follow the shaft, not that line's path.
+
+    Demodulating that line alone puts a 1/(2·195) rev = 2.6 mrev step into the angle
+    (≈ 1 mrev RMS); the fused estimate trusts it less because it disagrees with the others.
+    """
+    duration = 8.0
+    angle = run_up(f0_hz, f1_hz, duration)
+    t = np.arange(int(duration * FS)) / FS
+    th = angle(t)
+    path = np.pi / (1 + np.exp(-(t - duration / 2) / (0.08 * duration)))
+    x = _ring_signal(angle, duration, seed) + 3.0 * np.cos(2 * np.pi * 195 * th + path)
+    x += 0.6 * np.cos(2 * np.pi * 129 * th + 2.0)
+    prof = speed_profile(Recording([Channel("acc_ring", x, FS)]), bench_config)
+    tq = np.linspace(0.1 * duration, 0.9 * duration, 500)
+    err = prof.angle_at(tq) - angle(tq)
+    err -= err.mean()
+    assert np.sqrt(np.mean(err**2)) < 0.4e-3  # rev
+    assert np.max(np.abs(err)) < 0.8e-3
+
+
 def test_single_order_ridge_follows_a_chirp() -> None:
     fs = 2000.0
     t = np.arange(int(8 * fs)) / fs
@@ -80,6 +105,22 @@ def test_single_order_ridge_follows_a_chirp() -> None:
     np.testing.assert_allclose(track.speed_hz[1:-1], truth[1:-1], atol=0.02)
     np.testing.assert_allclose(track.speed_hz, truth, atol=0.3)  # end frames
     assert track.confidence > 0.8
+
+
+def test_fused_angle_error_recovers_a_common_angle_error() -> None:
+    """Lines sharing one angle error δ(θ) give back δ, whatever their weights."""
+    spr, revs = 512, 40
+    theta = np.arange(revs * spr) / spr
+    delta = 1e-3 * np.sin(2 * np.pi * theta / 8.0)
+    orders = np.array([30.0, 66.0, 129.0])
+    x = sum(
+        a * np.cos(2 * np.pi * o * (theta + delta))
+        for a, o in zip((1, 0.5, 0.3), orders, strict=True)
+    )
+    got = _fused_angle_error(x, spr, theta, orders, np.full(3, 1.2), np.array([5.0, 50.0, 9.0]))
+    inner = slice(4 * spr, -4 * spr)  # the band-pass rings near the record ends
+    diff = (got - delta)[inner]  # up to a constant: the angle origin is free
+    assert np.max(np.abs(diff - diff.mean())) < 2e-5  # rev, vs a 1e-3 rev error
 
 
 def test_viterbi_matches_brute_force() -> None:
