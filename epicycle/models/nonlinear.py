@@ -21,10 +21,13 @@ kinematics of the input angle (the vibration is micro-radians against 2π/Z).
 The equations M q̈ + C q̇ + K q + Σ g_m F_m(g_m·q, t) = T(t) are written for the vibration q about
 the nominal rigid-body motion θ = r·θ_in(t) + q (so the rigid-body inertia torques −M r θ̈_in drive
 the system, and damping acts on q̇ only). Time integration: Newmark average acceleration (β = 1/4, γ
-= 1/2) with full Newton–Raphson iterations per step on the residual (Newmark 1959; Bathe, *Finite
+= 1/2) with Newton–Raphson iterations per step on the residual (Newmark 1959; Bathe, *Finite
 Element Procedures*, 2014, §9.5 and §8.4): converged when ‖R‖₂ ≤ rtol·(‖T‖₂ + Σ|F_m|·‖g_m‖₂)
 (external and mesh torque levels; kernel in :mod:`epicycle.models.nr_newmark`); a step that does not
 converge within ``max_iter`` raises :class:`~epicycle.errors.ModelError` naming the step and time.
+The mesh laws are read from a normalised table and the first correction of a step may reuse the
+previous tangent (modified Newton); both are options (:class:`NonlinearOptions`), the direct laws
+and full Newton remain available.
 Damping: Rayleigh from ``[lpm.damping]`` when both frequencies are given, else modal damping with
 ratios graded log-linearly from ``ratio_low`` (lowest mode) to ``ratio_high`` (highest). The step
 kernel is compiled with numba when it is installed (pure Python otherwise).
@@ -47,7 +50,13 @@ from epicycle.models.crack_spall import PRESETS, Defect, Spall, damaged_role, pa
 from epicycle.models.geometry import PlanetaryGeometry, geometry_from_config
 from epicycle.models.hertz import FORCE_EXPONENT, palmgren_coefficient
 from epicycle.models.motor import REGIMES, Drive, Motor, scenario_drive
-from epicycle.models.nr_newmark import mesh_law, newmark_nr
+from epicycle.models.nr_newmark import (
+    healthy_mesh_tables,
+    law_scales,
+    mesh_law,
+    newmark_nr,
+    normalised_law_table,
+)
 from epicycle.models.tooth_stiffness import Material, PairTerms, ToothMeshStiffness, pair_terms
 
 FloatArray = NDArray[np.float64]
@@ -292,13 +301,23 @@ def torsional_model(
 # --------------------------------------------------------------------------- linear parts
 
 
-def mean_stiffness_matrix(model: TorsionalModel, load_n: float = 3000.0) -> FloatArray:
-    """Constant springs + mean mesh stiffnesses (secant at mesh force ``load_n``), N·m/rad."""
-    g = model.mesh_matrix()
-    means = {
+def _mean_mesh_stiffness(model: TorsionalModel, load_n: float = 3000.0) -> dict[str, float]:
+    """Mean secant mesh stiffness (N/m) per mesh kind at mesh force ``load_n``."""
+    return {
         "sun_planet": model.sun_stiffness.mean(load_n),
         "ring_planet": model.ring_stiffness.mean(load_n),
     }
+
+
+def mean_stiffness_matrix(
+    model: TorsionalModel, load_n: float = 3000.0, *, means: dict[str, float] | None = None
+) -> FloatArray:
+    """Constant springs + mean mesh stiffnesses (secant at mesh force ``load_n``), N·m/rad.
+
+    ``means`` gives the per-kind mean stiffnesses when already computed.
+    """
+    g = model.mesh_matrix()
+    means = means or _mean_mesh_stiffness(model, load_n)
     k = np.array([means[m.kind] for m in model.meshes])
     return np.asarray(model.stiffness + g.T @ (k[:, None] * g))
 
@@ -336,11 +355,24 @@ def natural_frequencies_hz(model: TorsionalModel, load_n: float = 3000.0) -> Flo
 
 @dataclass(frozen=True)
 class NonlinearOptions:
-    """Switches of the non-linear model (all on by default).
+    """Switches of the non-linear model (the physics switches are on by default).
 
     ``hertz=False`` replaces the Palmgren contact by its secant stiffness at the nominal mesh
     force (a linear time-varying mesh); ``contact_loss=False`` makes the meshes bilateral (no
     backlash); with both off the model is the linear time-varying torsional model.
+
+    ``tabulated_law`` reads the series law (tooth stiffness + Palmgren contact) from its
+    normalised table (:func:`~epicycle.models.nr_newmark.normalised_law_table`; force within
+    1e-13, slope within 1e-10 relative of the direct solve, ~10× cheaper); False solves it
+    directly at every evaluation. ``reuse_tangent`` (modified Newton, off by default) lets the
+    first correction of a step use the previous step's factorised tangent when no tooth
+    stiffness changed by more than 3 % (:data:`~epicycle.models.nr_newmark.REUSE_TOLERANCE`);
+    later corrections are full Newton and the convergence test is the same residual norm.
+    Trade-off measured on the bench at 20 kHz: 2.15 instead of 2.08 corrections but 1.39
+    instead of 2.08 factorisations per step (~10 % faster), the same error against a tightly
+    converged run (rtol 1e-12) without contact loss, but 1.7× (spall, 100 N·m) to 4× (run-up
+    with spall and crack) larger where contact is lost, because the last correction is no
+    longer quadratic and stops closer to ``rtol``; a linear step takes two corrections.
     """
 
     hertz: bool = True
@@ -349,6 +381,8 @@ class NonlinearOptions:
     rtol: float = 1e-8
     max_iter: int = 30
     trace_step: int = -1
+    tabulated_law: bool = True
+    reuse_tangent: bool = False
 
 
 def _defect_cycles(
@@ -385,39 +419,46 @@ def _periodic_table(stiffness: ToothMeshStiffness) -> FloatArray:
     return stiffness.tooth_stiffness(np.arange(TABLE_SAMPLES) / TABLE_SAMPLES)
 
 
-def _mesh_table(
+def _apply_defects(
     model: TorsionalModel,
     spec: MeshSpec,
     cycles: FloatArray,
     phase: float,
     defects: tuple[Defect, ...],
-    table: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """Tooth stiffness k_t (N/m) and contact length (m) of one mesh at every step.
+    kt: FloatArray,
+    coeff: FloatArray,
+) -> None:
+    """Defects on one mesh: change its column of k_t (N/m) and Palmgren coefficient A.
 
-    Healthy meshes read the periodic table; a defect adds (damaged − healthy) stiffness of the
-    damaged tooth's pair while it is in contact and scales that pair's contact width.
+    A defect adds (damaged − healthy) stiffness of the damaged tooth's pair while it is in
+    contact and scales that pair's contact width (the healthy contact length is W·(pairs in
+    contact)).
     """
     stiff = model.sun_stiffness if spec.kind == "sun_planet" else model.ring_stiffness
-    frac = np.mod(cycles + phase, 1.0)
-    grid = np.arange(TABLE_SAMPLES) / TABLE_SAMPLES
-    kt = np.interp(frac, grid, table, period=1.0)
-    count = np.floor(stiff.mesh.contact_ratio - frac) + 1.0
-    path = stiff.terms.path_m
-    with np.errstate(divide="ignore"):
-        healthy = 1.0 / stiff.terms.tooth_compliance
+    ratio, width = stiff.mesh.contact_ratio, stiff.mesh.driver.face_width_m
+    count = None
+    touched = []
     for defect in defects:
         ud = _defect_cycles(model, spec, defect, cycles, phase)
         if ud is None:
             continue
+        if count is None:
+            count = np.floor(ratio - np.mod(cycles + phase, 1.0)) + 1.0
         terms = _damaged_terms(stiff, defect, str(damaged_role(defect, spec.kind)))
-        rows = np.flatnonzero(ud <= stiff.mesh.contact_ratio)
+        rows = np.flatnonzero(ud <= ratio)
         s = ud[rows] * stiff.mesh.base_pitch_m
+        path = stiff.terms.path_m
         with np.errstate(divide="ignore"):
+            healthy = 1.0 / stiff.terms.tooth_compliance
             damaged = 1.0 / terms.tooth_compliance  # a lost contact has zero stiffness
         kt[rows] += np.interp(s, path, damaged) - np.interp(s, path, healthy)
         count[rows] += np.interp(s, path, terms.width_fraction) - 1.0
-    return np.maximum(kt, 0.0), stiff.mesh.driver.face_width_m * np.maximum(count, 0.0)
+        touched.append(rows)
+    if count is not None:
+        rows = np.unique(np.concatenate(touched))
+        kt[rows] = np.maximum(kt[rows], 0.0)
+        length = width * np.maximum(count[rows], 0.0)
+        coeff[rows] = np.where(length > 0, palmgren_coefficient(np.maximum(length, 1e-12)), 0.0)
 
 
 def _phases(model: TorsionalModel, spec: MeshSpec) -> float:
@@ -436,21 +477,25 @@ def mesh_tables(
     """Per-step tooth stiffness (or linear secant stiffness) and Palmgren coefficient per mesh."""
     cycles = model.train.event_rates()["gmf"] * drive.angle_rad / (2 * math.pi)
     steps, nm = cycles.size, len(model.meshes)
-    kt, coeff = np.zeros((steps, nm)), np.zeros((steps, nm))
-    tables = {
-        "sun_planet": _periodic_table(model.sun_stiffness),
-        "ring_planet": _periodic_table(model.ring_stiffness),
-    }
+    kt, coeff = np.empty((steps, nm)), np.empty((steps, nm))
+    stiffness = (model.sun_stiffness, model.ring_stiffness)
+    kinds = np.array([int(m.kind == "ring_planet") for m in model.meshes], dtype=np.int64)
+    ratios = np.array([stiffness[k].mesh.contact_ratio for k in kinds])
+    levels = np.arange(math.ceil(ratios.max()) + 2)
+    lengths = np.array([stiffness[k].mesh.driver.face_width_m for k in kinds])[:, None] * levels
+    per_count = np.where(lengths > 0, palmgren_coefficient(np.maximum(lengths, 1e-12)), 0.0)
+    phases = np.array([_phases(model, spec) for spec in model.meshes])
+    tables = np.stack([_periodic_table(s) for s in stiffness])
+    healthy_mesh_tables(cycles, phases, kinds, tables, ratios, per_count, kt, coeff)
     for m, spec in enumerate(model.meshes):
-        phase = _phases(model, spec)
-        k, length = _mesh_table(model, spec, cycles, phase, defects, tables[spec.kind])
-        a = np.where(length > 0, palmgren_coefficient(np.maximum(length, 1e-12)), 0.0)
+        _apply_defects(model, spec, cycles, phases[m], defects, kt[:, m], coeff[:, m])
         if options.hertz:
-            kt[:, m], coeff[:, m] = k, a
             continue
         f = max(abs(float(nominal_force_n[m])), 1.0)
+        k, a = kt[:, m], coeff[:, m]
         with np.errstate(divide="ignore"):
             kt[:, m] = np.where(k > 0, f / (f / np.where(k > 0, k, 1.0) + a * f**FORCE_EXPONENT), 0)
+        coeff[:, m] = 0.0
     return kt, coeff
 
 
@@ -469,7 +514,8 @@ class NonlinearResult:
     iterates and residual norms of ``NonlinearOptions.trace_step``; ``tooth_stiffness_n_per_m``
     and ``palmgren_coefficient`` the per-step mesh laws (with ``hertz=False``: the linear
     secant stiffness and 0);
-    ``load_scale`` the torque on the load DOF per N·m of ``Drive.load_nm``.
+    ``load_scale`` the torque on the load DOF per N·m of ``Drive.load_nm``; ``factorisations``
+    the tangent factorisations per step.
     """
 
     model: TorsionalModel
@@ -484,6 +530,7 @@ class NonlinearResult:
     tooth_stiffness_n_per_m: FloatArray
     palmgren_coefficient: FloatArray
     load_scale: float
+    factorisations: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def mesh_names(self) -> list[str]:
@@ -495,6 +542,7 @@ def _oriented(
     model: TorsionalModel,
     stiffness: FloatArray,
     unit_load: FloatArray,
+    means: dict[str, float],
 ) -> tuple[TorsionalModel, float, FloatArray]:
     """Load scale and mesh orientations such that the static mesh forces are positive.
 
@@ -506,10 +554,6 @@ def _oriented(
     """
     static = np.linalg.solve(stiffness, unit_load)
     delta = model.mesh_matrix() @ static
-    means = {
-        "sun_planet": model.sun_stiffness.mean(3000.0),
-        "ring_planet": model.ring_stiffness.mean(3000.0),
-    }
     forces = delta * np.array([means[m.kind] for m in model.meshes])
     test = [i for i, m in enumerate(model.meshes) if m.set_name == "test"]
     scale = 1.0 if np.mean(delta[test]) >= 0 else -1.0
@@ -572,10 +616,11 @@ def integrate_nonlinear(
     """
     opts = options or NonlinearOptions()
     h = float(drive.time_s[1] - drive.time_s[0])
-    kmean = mean_stiffness_matrix(model)
+    means = _mean_mesh_stiffness(model)
+    kmean = mean_stiffness_matrix(model, means=means)
     unit = np.zeros(model.inertia_kgm2.size)
     unit[model.load_dof] = 1.0
-    model, sign, per_nm = _oriented(model, kmean, unit)
+    model, sign, per_nm = _oriented(model, kmean, unit, means)
     nominal = per_nm * float(np.mean(np.abs(drive.load_nm)))
     kt, coeff = mesh_tables(model, drive, defects, opts, nominal)
     if not opts.hertz:
@@ -610,6 +655,7 @@ def _run_kernel(
     trace = np.full((opts.max_iter + 1, n + 1), np.nan)
     backlash = np.full(nm, opts.backlash_m)
     q0 = state[0].copy()
+    factor = np.zeros(steps, dtype=np.int64)
     status = newmark_nr(
         khat,
         cmat,
@@ -620,16 +666,20 @@ def _run_kernel(
         coef,
         kt,
         coeff,
+        law_scales(kt, coeff, opts.tabulated_law),
+        normalised_law_table(),
         backlash,
         opts.contact_loss,
         state,
         opts.rtol,
         opts.max_iter,
+        opts.reuse_tangent,
         disp,
         acc,
         force,
         delta,
         iters,
+        factor,
         opts.trace_step,
         trace,
     )
@@ -639,10 +689,11 @@ def _run_kernel(
             f"nonlinear model: Newton–Raphson did not converge at step {step} "
             f"(t = {drive.time_s[step]:.6f} s) within {opts.max_iter} iterations"
         )
-    absolute = acc + np.outer(drive.acceleration_rad_s2, model.rigid)
+    absolute = acc
+    absolute += drive.acceleration_rad_s2[:, None] * model.rigid  # in place: no second copy
     empty = np.zeros((0, nm))
     return NonlinearResult(
-        model, drive, q0, disp, absolute, delta, force, iters, trace, empty, empty, 1.0
+        model, drive, q0, disp, absolute, delta, force, iters, trace, empty, empty, 1.0, factor
     )
 
 

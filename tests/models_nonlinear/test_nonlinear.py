@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -268,3 +269,205 @@ def test_defects_act_only_on_their_meshes_at_their_fault_rates(bench) -> None:
             assert abs(spall_dips - planet_relative_revs) <= 1, name
         else:
             assert spall_dips == 0, name
+
+
+# --------------------------------------------------------------------------- fast kernel checks
+
+
+def _series_root(delta, kt, coeff):
+    """Independent reference: brentq on F/k_t + A·F^0.925 = δ."""
+    from scipy.optimize import brentq
+
+    return brentq(
+        lambda f: f / kt + coeff * f**0.925 - delta, 0.0, kt * delta, xtol=1e-300, rtol=1e-15
+    )
+
+
+def test_tabulated_law_matches_an_independent_root_finder() -> None:
+    from epicycle.models import nr_newmark as nr
+
+    table = nr.normalised_law_table()
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        kt = 10 ** rng.uniform(7.5, 9.5)
+        coeff = 10 ** rng.uniform(-9.5, -8.0)
+        delta = 10 ** rng.uniform(-8.0, -3.5)
+        f0 = float(nr.law_scales(np.array([kt]), np.array([coeff]), True)[0])
+        force, slope = nr.mesh_law_table(delta, kt, coeff, f0, 1e-4, 0.0, True, table)
+        ref = _series_root(delta, kt, coeff)
+        assert force == pytest.approx(ref, rel=1e-12)
+        ref_slope = 1.0 / (1.0 / kt + 0.925 * coeff * ref ** (0.925 - 1.0))
+        assert slope == pytest.approx(ref_slope, rel=1e-9)
+
+
+@pytest.mark.parametrize("loss", [True, False])
+def test_tabulated_mesh_law_equals_the_direct_law_on_every_branch(loss) -> None:
+    from epicycle.models import nr_newmark as nr
+
+    table = nr.normalised_law_table()
+    kt, coeff, backlash = 4e8, 2e-9, 1e-4
+    f0 = float(nr.law_scales(np.array([kt]), np.array([coeff]), True)[0])
+    # front flank, backlash band, back flank, zero, and x = δ/δ₀ below/above the table
+    for delta in [2e-5, 1e-7, 0.0, -5e-5, -1.2e-4, -3e-4, 1e-30, 3.0]:
+        direct = nr.mesh_law(delta, kt, coeff, backlash, 0.0, loss)
+        tab = nr.mesh_law_table(delta, kt, coeff, f0, backlash, 0.0, loss, table)
+        assert tab[0] == pytest.approx(direct[0], rel=1e-12, abs=1e-300)  # force
+        assert tab[1] == pytest.approx(direct[1], rel=1e-9, abs=1e-300)  # slope (tangent only)
+    assert nr.mesh_law_table(1e-5, kt, 0.0, f0, backlash, 0.0, loss, table) == (kt * 1e-5, kt)
+    assert nr.mesh_law_table(1e-5, 0.0, coeff, -1.0, backlash, 0.0, loss, table) == (0.0, 0.0)
+    # F₀ = −1 (direct solve requested) gives the direct law exactly
+    direct = nr.mesh_law(2e-5, kt, coeff, backlash, 0.0, loss)
+    assert nr.mesh_law_table(2e-5, kt, coeff, -1.0, backlash, 0.0, loss, table) == direct
+
+
+def _slow_mesh_tables(model, drive, defects):
+    """The previous implementation: np.interp(period=1) and per-element Palmgren coefficients."""
+    cycles = model.train.event_rates()["gmf"] * drive.angle_rad / (2 * math.pi)
+    kt, coeff = np.zeros((cycles.size, 12)), np.zeros((cycles.size, 12))
+    for m, spec in enumerate(model.meshes):
+        stiff = model.sun_stiffness if spec.kind == "sun_planet" else model.ring_stiffness
+        phase = nl._phases(model, spec)
+        frac = np.mod(cycles + phase, 1.0)
+        grid = np.arange(nl.TABLE_SAMPLES) / nl.TABLE_SAMPLES
+        k = np.interp(frac, grid, nl._periodic_table(stiff), period=1.0)
+        count = np.floor(stiff.mesh.contact_ratio - frac) + 1.0
+        path = stiff.terms.path_m
+        healthy = 1.0 / stiff.terms.tooth_compliance
+        for defect in defects:
+            ud = nl._defect_cycles(model, spec, defect, cycles, phase)
+            if ud is None:
+                continue
+            terms = nl._damaged_terms(stiff, defect, str(nl.damaged_role(defect, spec.kind)))
+            rows = np.flatnonzero(ud <= stiff.mesh.contact_ratio)
+            s = ud[rows] * stiff.mesh.base_pitch_m
+            with np.errstate(divide="ignore"):
+                damaged = 1.0 / terms.tooth_compliance
+            k[rows] += np.interp(s, path, damaged) - np.interp(s, path, healthy)
+            count[rows] += np.interp(s, path, terms.width_fraction) - 1.0
+        length = stiff.mesh.driver.face_width_m * np.maximum(count, 0.0)
+        kt[:, m] = np.maximum(k, 0.0)
+        coeff[:, m] = np.where(length > 0, nl.palmgren_coefficient(np.maximum(length, 1e-12)), 0)
+    return kt, coeff
+
+
+@pytest.mark.parametrize("fault", ["none", "planet-spall+sun-crack", "ring-spall"])
+def test_fast_mesh_tables_match_the_slow_reference(bench, fault) -> None:
+    _, model = bench
+    drive = _drive(20000.0, 6000, 1500.0, 300.0)
+    defects = nl.FAULTS[fault]
+    kt, coeff = nl.mesh_tables(model, drive, defects, nl.NonlinearOptions(), np.ones(12))
+    ref_kt, ref_coeff = _slow_mesh_tables(model, drive, defects)
+    np.testing.assert_allclose(kt, ref_kt, rtol=1e-13, atol=1e-6)
+    np.testing.assert_allclose(coeff, ref_coeff, rtol=1e-13, atol=0.0)
+    assert not np.array_equal(ref_kt[:, 0], ref_kt[:, 2])  # meshes are out of phase
+
+
+def test_tabulated_and_direct_laws_give_the_same_run(bench) -> None:
+    cfg, model = bench
+    drive = _drive(20000.0, 3000, 1500.0, 100.0)
+    spall = (nl.PRESETS["study-spall"],)
+    tab = nl.integrate_nonlinear(model, cfg.lpm, drive, defects=spall)
+    direct = nl.integrate_nonlinear(
+        model, cfg.lpm, drive, defects=spall, options=nl.NonlinearOptions(tabulated_law=False)
+    )
+    assert np.any(tab.mesh_force_n == 0.0)  # contact loss inside the window
+    scale = direct.acceleration_rad_s2.std(axis=0).max()
+    assert np.abs(tab.acceleration_rad_s2 - direct.acceleration_rad_s2).max() < 1e-6 * scale
+    np.testing.assert_array_equal(tab.iterations, direct.iterations)
+
+
+def test_tabulated_newton_iterates_like_the_direct_one_at_a_late_step(bench) -> None:
+    cfg, model = bench
+    load = np.array([300.0] * 40 + [3000.0] * 5)  # load jump at step 40, mid-run
+    drive = _drive(20000.0, 45, 1500.0, load)
+    traces = []
+    for tabulated in (True, False):
+        opts = nl.NonlinearOptions(trace_step=40, rtol=1e-13, tabulated_law=tabulated)
+        res = nl.integrate_nonlinear(model, cfg.lpm, drive, options=opts)
+        assert res.factorisations[40] == res.iterations[40]  # full Newton: one per correction
+        rows = res.trace[np.isfinite(res.trace[:, 12])]
+        assert np.all(np.diff(rows[:, 12]) < 0)  # residual norms fall monotonically
+        traces.append(rows)
+    tab, direct = traces
+    assert tab.shape == direct.shape  # the same number of corrections
+    err = np.linalg.norm(direct[:, :12] - direct[-1, :12], axis=1)[:-1]
+    ratio = err[1:] / err[:-1]
+    assert np.all(np.diff(ratio) < 0)  # superlinear: the contraction improves at every step
+    assert ratio[-1] < 1e-3
+    np.testing.assert_allclose(tab[:, :12], direct[:, :12], rtol=0, atol=1e-9 * err[0])
+
+
+def test_modified_newton_keeps_the_residual_test_and_the_accuracy(bench) -> None:
+    cfg, model = bench
+    drive = _drive(20000.0, 2000, 1500.0, 300.0)
+    tight = nl.integrate_nonlinear(
+        model, cfg.lpm, drive, options=nl.NonlinearOptions(rtol=1e-12, reuse_tangent=False)
+    )
+    full = nl.integrate_nonlinear(model, cfg.lpm, drive)
+    reuse = nl.integrate_nonlinear(
+        model, cfg.lpm, drive, options=nl.NonlinearOptions(reuse_tangent=True)
+    )
+    assert reuse.factorisations[2:].mean() < 0.8 * full.factorisations[2:].mean()
+    assert np.all(reuse.factorisations <= reuse.iterations)
+    assert np.all(full.factorisations == full.iterations)
+    scale = tight.acceleration_rad_s2.std(axis=0).max()
+    err_full = np.abs(full.acceleration_rad_s2 - tight.acceleration_rad_s2).max() / scale
+    err_reuse = np.abs(reuse.acceleration_rad_s2 - tight.acceleration_rad_s2).max() / scale
+    assert err_full < 1e-4
+    assert err_reuse < 1e-4
+    # the same residual criterion: the default tolerance is not met with a cap of one correction
+    with pytest.raises(ModelError, match="did not converge"):
+        nl.integrate_nonlinear(
+            model, cfg.lpm, drive, options=nl.NonlinearOptions(reuse_tangent=True, max_iter=1)
+        )
+
+
+@pytest.mark.parametrize("which", ["single_set", "bench"])
+def test_modified_newton_reduces_to_the_linear_model(request, which) -> None:
+    cfg, model = request.getfixturevalue(which)
+    drive = _drive(20000.0, 300, 1500.0, 300.0)
+    opts = nl.NonlinearOptions(hertz=False, contact_loss=False, reuse_tangent=True)
+    res = nl.integrate_nonlinear(model, cfg.lpm, drive, options=opts)
+    assert np.all(res.iterations[1:] <= 2)  # a stale tangent costs at most one correction
+    full = nl.integrate_nonlinear(model, cfg.lpm, drive, options=replace(opts, reuse_tangent=False))
+    scale = np.abs(full.acceleration_rad_s2).max()
+    np.testing.assert_allclose(res.acceleration_rad_s2, full.acceleration_rad_s2, atol=1e-7 * scale)
+
+
+def _one_mesh_kernel(coeff_value, f0_mode):
+    """Run the step kernel on 3 DOFs and one mesh (δ = θ0 + θ1 + θ2), 50 steps."""
+    from epicycle.models import nr_newmark as nr
+
+    steps, n, h = 50, 3, 5e-5
+    mdiag = np.array([1e-3, 2e-3, 3e-3])
+    stiff = np.diag([1e5, 2e5, 3e5])
+    khat = 4 / h**2 * np.diag(mdiag) + stiff
+    rhs = np.zeros((steps, n))
+    rhs[:, 0] = 300.0 * (1 + 0.2 * np.sin(np.arange(steps) / 5))
+    kt = np.full((steps, 1), 4e8) * (1 + 0.1 * np.cos(np.arange(steps) / 7))[:, None]
+    coeff = np.full((steps, 1), coeff_value)
+    f0 = nr.law_scales(kt, coeff, f0_mode == "table")
+    state = np.zeros((3, n))
+    state[0] = np.linalg.solve(stiff, rhs[0]) * 0.5
+    out = [np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, 1)), np.zeros((steps, 1))]
+    iters, factor = np.zeros(steps, np.int64), np.zeros(steps, np.int64)
+    status = nr.newmark_nr(
+        khat, np.zeros((n, n)), mdiag, h, rhs, np.array([[0, 1, 2]]), np.ones((1, 3)), kt,
+        coeff, f0, nr.normalised_law_table(), np.array([1e-4]), True, state, 1e-12, 30, False,
+        *out, iters, factor, -1, np.zeros((31, n + 1)),
+    )  # fmt: skip
+    assert status == 0
+    return out[2][:, 0], f0
+
+
+def test_kernel_falls_back_to_the_direct_law_outside_the_table() -> None:
+    force_direct, _ = _one_mesh_kernel(1e-12, "direct")
+    force_fallback, f0 = _one_mesh_kernel(1e-12, "table")  # x = δ/δ₀ ≈ 2^160: off the table
+    assert np.all(f0 > 0)
+    assert np.any(force_direct > 0)  # front and back flanks are both exercised
+    assert np.any(force_direct < 0)
+    np.testing.assert_array_equal(force_fallback, force_direct)
+    force_table, _ = _one_mesh_kernel(2e-9, "table")  # the bench's range: read from the table
+    force_exact, _ = _one_mesh_kernel(2e-9, "direct")
+    assert not np.array_equal(force_table, force_exact)  # a different evaluation path
+    np.testing.assert_allclose(force_table, force_exact, rtol=1e-10)
