@@ -9,6 +9,7 @@ Targets: ≥ 10× real time (bench), ≥ 100× (planar set), ≥ 10× faster tha
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -39,6 +40,7 @@ from epicycle.resources import config_path
 DURATION_S = 10.0
 FS_HZ = 20480.0
 REFERENCE_S = 0.25
+REPEATS = 5
 CASES: tuple[tuple[str, Variant, bool], ...] = (
     ("bench 3d (72 DOF)", "3d", True),
     ("planar single set (18 DOF)", "planar", False),
@@ -65,11 +67,28 @@ def _inputs(cfg: GearboxConfig, duration_s: float, variant: Variant, bench: bool
 
 
 def _integration_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
+    """Wall time of :func:`run_model` alone (the integration with its matrix set-up)."""
     with small_blas():
         model, motion, k_grid, system, K = _inputs(cfg, DURATION_S, variant, bench)
         t0 = time.perf_counter()
         run_model(model, motion, k_grid, system, K)
         return time.perf_counter() - t0
+
+
+def _simulate_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
+    """Wall time of the whole :func:`simulate` call a user makes."""
+    t0 = time.perf_counter()
+    simulate(
+        cfg, fault="sun-crack", duration_s=DURATION_S, fs_hz=FS_HZ, speed_rpm=1498.5,
+        variant=variant, bench=bench,
+    )  # fmt: skip
+    return time.perf_counter() - t0
+
+
+def _best_median(times: list[float]) -> str:
+    best, median = min(times), float(np.median(times))
+    rtf = f"real-time factor best {DURATION_S / best:6.1f}x, median {DURATION_S / median:6.1f}x"
+    return f"best {best:6.3f} s, median {median:6.3f} s ({rtf})"
 
 
 def _reference_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
@@ -95,25 +114,24 @@ def _reference_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
 
 
 def main() -> None:
-    """Print real-time factors and the speed-up over the reference for both cases."""
+    """Print real-time factors (best and median of :data:`REPEATS`) and the speed-up over the
+    reference for both cases, with the machine load (other jobs share the cores)."""
     cfg = load_config(config_path("cantabria_b2b.toml"))
+    t0 = time.perf_counter()
     simulate(cfg, duration_s=0.05)  # compile the kernels (cached on disk afterwards)
+    print(f"first call (kernel compile or cache load): {time.perf_counter() - t0:.2f} s")
     simulate(cfg, duration_s=0.05, variant="planar", bench=False)
+    print(f"load average (1, 5, 15 min): {os.getloadavg()}, {REPEATS} repeats")
     for name, variant, bench in CASES:
-        t0 = time.perf_counter()
-        simulate(
-            cfg, fault="sun-crack", duration_s=DURATION_S, fs_hz=FS_HZ, speed_rpm=1498.5,
-            variant=variant, bench=bench,
-        )  # fmt: skip
-        full = time.perf_counter() - t0
-        integ = _integration_time(cfg, variant, bench)
+        full = [_simulate_time(cfg, variant, bench) for _ in range(REPEATS)]
+        integ = [_integration_time(cfg, variant, bench) for _ in range(REPEATS)]
         ref = _reference_time(cfg, variant, bench)
         print(f"{name}: {DURATION_S:g} s at {FS_HZ:g} Hz")
-        print(f"  simulate()          {full:7.3f} s  real-time factor {DURATION_S / full:7.1f}x")
-        print(f"  integration only    {integ:7.3f} s  real-time factor {DURATION_S / integ:7.1f}x")
+        print(f"  simulate()          {_best_median(full)}")
+        print(f"  integration only    {_best_median(integ)}")
         print(f"  reference (solve)   {ref:7.3f} s  (extrapolated from {REFERENCE_S:g} s)")
-        ratio = f"integration {ref / integ:6.1f}x, simulate() {ref / full:6.1f}x"
-        print(f"  speed-up vs reference: {ratio}")
+        ratio = f"integration {ref / min(integ):6.1f}x, simulate() {ref / min(full):6.1f}x"
+        print(f"  speed-up vs reference (best): {ratio}")
 
 
 if __name__ == "__main__":

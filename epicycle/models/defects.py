@@ -118,17 +118,32 @@ def _placement(defect: ToothDefect, mesh: MeshInfo, s: SetParams) -> tuple[float
     return float(s.planet_teeth), float(offset)
 
 
+def defect_table(
+    defects: tuple[ToothDefect, ...], mesh: MeshInfo, s: SetParams, contact_ratio: float
+) -> FloatArray:
+    """Rows (period, offset, lo, hi, drop) of the defects that reach ``mesh``.
+
+    The damaged part is in contact where lo ≤ mod(x − offset, period) < hi (cycles).
+    """
+    rows = []
+    for d in defects:
+        place = _placement(d, mesh, s)
+        if place is not None:
+            lo = 0.5 * (1.0 - d.extent_fraction) * contact_ratio
+            hi = 0.5 * (1.0 + d.extent_fraction) * contact_ratio
+            rows.append((place[0], place[1], lo, hi, d.drop_fraction))
+    return np.asarray(rows, dtype=float).reshape(-1, 5)
+
+
 def defect_window(
     defect: ToothDefect, mesh: MeshInfo, s: SetParams, x: FloatArray, contact_ratio: float
 ) -> FloatArray:
     """1 where the damaged part of the tooth is in contact in ``mesh`` at ``x``, else 0."""
-    place = _placement(defect, mesh, s)
-    if place is None:
+    table = defect_table((defect,), mesh, s, contact_ratio)
+    if table.shape[0] == 0:
         return np.zeros_like(x)
-    period, offset = place
+    period, offset, lo, hi, _ = table[0]
     local = np.mod(x - offset, period)
-    lo = 0.5 * (1.0 - defect.extent_fraction) * contact_ratio
-    hi = 0.5 * (1.0 + defect.extent_fraction) * contact_ratio
     return ((local >= lo) & (local < hi)).astype(float)
 
 

@@ -11,7 +11,9 @@ the Woodbury identity (Woodbury 1950; Hager 1989, SIAM Rev. 31)::
 
 an m × m solve per step (m = number of springs). When C is classical (Rayleigh, no
 gyroscopic terms) the step runs in the modal coordinates of (K0, M), where A is diagonal and
-y costs O(n); otherwise in the physical coordinates with precomputed A⁻¹ products. Uncoupled
+y costs O(n), and the m × m system is the positive definite S⁻¹ + D (S = VᵀZ), whose LDLᵀ
+factors do not depend on the state and are formed for a batch of steps ahead of the step
+loop; otherwise in the physical coordinates with precomputed A⁻¹ products (pivoted LU). Uncoupled
 blocks of the system (for spur gears the axial/tilting DOF are uncoupled from the in-plane
 ones) are detected from the matrices' sparsity and a block with neither load nor initial
 motion is skipped: it stays at rest exactly. The step loops are compiled with numba when it
@@ -24,6 +26,7 @@ import contextlib
 import logging
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -39,6 +42,10 @@ FloatArray = NDArray[np.float64]
 GAMMA, BETA = 0.5, 0.25
 #: Steps handed to the compiled kernel per call (callbacks are evaluated per block).
 BLOCK_STEPS = 8192
+#: Largest condition number of S = VᵀA⁻¹V for the modal LDLᵀ kernel (else the dense one).
+MAX_CONDITION = 1e10
+#: Steps whose capacitance matrices the modal kernel factorises together (SIMD over steps).
+LDL_BATCH = 128
 
 StiffnessFn = Callable[[FloatArray], FloatArray]
 """times (s,) → column stiffness k(t) (len, m), N/m (or the array itself, n_steps × m)."""
@@ -193,17 +200,134 @@ def _woodbury_loops(
         _matvec(Wa, a, out_a[k])
 
 
+def _modal_predictor(
+    y: FloatArray,
+    state: FloatArray,
+    inv_a: FloatArray,
+    damp: FloatArray,
+    AF: FloatArray,
+    g: FloatArray,
+    dt: float,
+) -> None:
+    """y = A⁻¹b of the modal step: A, M = I and C diagonal, ``AF`` the modal load shapes."""
+    a0, a1, a2 = 1.0 / (BETA * dt * dt), GAMMA / (BETA * dt), 1.0 / (BETA * dt)
+    a3, a4, a5 = 1.0 / (2.0 * BETA) - 1.0, GAMMA / BETA - 1.0, dt * (GAMMA / (2.0 * BETA) - 1.0)
+    q, v, a = state[0], state[1], state[2]
+    for i in range(y.shape[0]):
+        f = 0.0
+        for s in range(g.shape[0]):
+            f += AF[i, s] * g[s]
+        b = a0 * q[i] + a2 * v[i] + a3 * a[i] + damp[i] * (a1 * q[i] + a4 * v[i] + a5 * a[i])
+        y[i] = (b + f) * inv_a[i]
+
+
+def _ldl_factor_steps(
+    Sinv: FloatArray,
+    d: FloatArray,
+    F: FloatArray,
+    inv_d: FloatArray,
+    f: FloatArray,
+) -> None:
+    """LDLᵀ factors of H_t = S⁻¹ + diag(d[:, t]) for a batch of steps t (Golub & Van Loan 2013,
+    *Matrix Computations*, §4.1).
+
+    H_t does not depend on the state, so the factorisations of a batch are independent and
+    run with the step index innermost (``F`` is m × m × batch, the factor in the upper
+    triangle, ``inv_d`` m × batch holds 1/D_jj): SIMD across steps instead of a chain of
+    dependent divisions in every step. A non-positive pivot (an effective matrix that is not
+    positive definite) gives NaN, which :func:`newmark` reports as a
+    :class:`~epicycle.errors.ModelError`.
+    """
+    m, nb = Sinv.shape[0], d.shape[1]
+    for i in range(m):
+        for k in range(i, m):
+            for t in range(nb):
+                F[i, k, t] = Sinv[i, k] + (d[i, t] if k == i else 0.0)
+    for j in range(m):
+        for t in range(nb):
+            piv = F[j, j, t]
+            inv_d[j, t] = 1.0 / piv if piv > 0.0 else np.nan
+        for i in range(j + 1, m):
+            for t in range(nb):
+                f[t] = F[j, i, t] * inv_d[j, t]
+            for k in range(i, m):
+                for t in range(nb):
+                    F[i, k, t] -= f[t] * F[j, k, t]
+
+
+def _ldl_apply(F: FloatArray, inv_d: FloatArray, t: int, w: FloatArray) -> None:
+    """Solve H_t·x = w in place with the factors of :func:`_ldl_factor_steps` (batch slot t)."""
+    m = w.shape[0]
+    for j in range(m):  # L·z = w with L[i, j] = F[j, i]/D_jj
+        f = w[j] * inv_d[j, t]
+        for i in range(j + 1, m):
+            w[i] -= F[j, i, t] * f
+    for j in range(m - 1, -1, -1):  # D·Lᵀ·x = z
+        acc = w[j]
+        for i in range(j + 1, m):
+            acc -= F[j, i, t] * w[i]
+        w[j] = acc * inv_d[j, t]
+
+
+def _modal_correct(
+    y: FloatArray,
+    r: FloatArray,
+    d: FloatArray,
+    Zt: FloatArray,
+    Sinv: FloatArray,
+    F: FloatArray,
+    inv_d: FloatArray,
+    t: int,
+    e: FloatArray,
+) -> None:
+    """y ← y − Z·D·c with (S⁻¹ + D)·c = S⁻¹·r, r = Vᵀy; e receives D·c (see the kernel)."""
+    m, n = r.shape[0], y.shape[0]
+    _matvec(Sinv, r, e)
+    _ldl_apply(F, inv_d, t, e)
+    for j in range(m):
+        e[j] *= d[j, t]
+        for i in range(n):
+            y[i] -= Zt[j, i] * e[j]
+
+
+def _modal_deflections(
+    out: FloatArray,
+    d_cols: NDArray[np.int_],
+    r: FloatArray,
+    S: FloatArray,
+    e: FloatArray,
+    Wd: FloatArray,
+    y: FloatArray,
+) -> None:
+    """Add the displacement outputs: spring deflections r − S·e, or Wd·y for other rows."""
+    for i in range(d_cols.shape[0]):
+        c = d_cols[i]
+        acc = 0.0
+        if c >= 0:
+            acc = r[c]
+            for j in range(S.shape[1]):
+                acc -= S[c, j] * e[j]
+        else:
+            for j in range(y.shape[0]):
+                acc += Wd[i, j] * y[j]
+        out[i] += acc
+
+
 def _woodbury_modal(
     inv_a: FloatArray,
     damp: FloatArray,
     AF: FloatArray,
     Vt: FloatArray,
-    Z: FloatArray,
+    Zt: FloatArray,
     S: FloatArray,
-    dk: FloatArray,
+    Sinv: FloatArray,
+    k_rows: FloatArray,
+    cols: NDArray[np.int_],
+    k0: FloatArray,
     G: FloatArray,
     state: FloatArray,
     dt: float,
+    d_cols: NDArray[np.int_],
     Wd: FloatArray,
     Wa: FloatArray,
     out_d: FloatArray,
@@ -211,23 +335,43 @@ def _woodbury_modal(
 ) -> None:
     """Step kernel in modal coordinates, where M = I and C, K0 are diagonal (``damp``, …).
 
-    A is diagonal (``inv_a`` = 1/A), so y = A⁻¹b costs O(n); ``AF`` are the modal load shapes.
+    A is diagonal (``inv_a`` = 1/A), so y = A⁻¹b costs O(n). With S = VᵀA⁻¹V invertible,
+    (I + S·D)·c = Vᵀy is S·(S⁻¹ + D)·c = Vᵀy, and S⁻¹ + D is positive definite exactly when
+    the effective matrix A + V·D·Vᵀ is (congruence with the Cholesky factor of S): an LDLᵀ
+    solve without pivoting; H_t does not depend on the state, so the factors of a batch of
+    steps are formed ahead of the step loop (:func:`_ldl_factor_steps`). Displacement output
+    rows that are spring columns (``d_cols[i]`` ≥ 0) are read from the spring deflections
+    Vᵀq = Vᵀy − S·D·c (O(m)), the others (``d_cols[i]`` < 0) from ``Wd``·q. The spring
+    stiffness of step k is ``k_rows[k, cols]`` (D = that − ``k0``); the outputs are added to
+    ``out_d``, ``out_a``.
     """
-    a0, a1, a2 = 1.0 / (BETA * dt * dt), GAMMA / (BETA * dt), 1.0 / (BETA * dt)
-    a3, a4, a5 = 1.0 / (2.0 * BETA) - 1.0, GAMMA / BETA - 1.0, dt * (GAMMA / (2.0 * BETA) - 1.0)
     n, m = inv_a.shape[0], Vt.shape[0]
-    q, v, a = state[0], state[1], state[2]
-    y, f = np.empty(n), np.empty(n)
-    r, B = np.empty(m), np.empty((m, m))
-    for k in range(dk.shape[0]):
-        _matvec(AF, G[k], f)
-        for i in range(n):
-            b = a0 * q[i] + a2 * v[i] + a3 * a[i] + damp[i] * (a1 * q[i] + a4 * v[i] + a5 * a[i])
-            y[i] = (b + f[i]) * inv_a[i]
-        _woodbury_correct(y, Vt, Z, S, dk[k], r, B)
-        _newmark_update(q, v, a, y, dt)
-        _matvec(Wd, q, out_d[k])
-        _matvec(Wa, a, out_a[k])
+    q, a = state[0], state[2]
+    y, r, e = np.empty(n), np.empty(m), np.empty(m)
+    nb = LDL_BATCH
+    d, F, inv_d, f = np.empty((m, nb)), np.empty((m, m, nb)), np.empty((m, nb)), np.empty(nb)
+    for start in range(0, k_rows.shape[0], nb):
+        stop = min(start + nb, k_rows.shape[0])
+        for j in range(m):
+            for t in range(stop - start):
+                d[j, t] = k_rows[start + t, cols[j]] - k0[j]
+        _ldl_factor_steps(Sinv, d[:, : stop - start], F, inv_d, f)
+        for k in range(start, stop):
+            _modal_predictor(y, state, inv_a, damp, AF, G[k], dt)
+            _matvec(Vt, y, r)
+            _modal_correct(y, r, d, Zt, Sinv, F, inv_d, k - start, e)
+            _modal_deflections(out_d[k], d_cols, r, S, e, Wd, y)
+            _newmark_update(q, state[1], a, y, dt)
+            _matvec_add(Wa, a, out_a[k])
+
+
+def _matvec_add(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
+    """out += A·x."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] += acc
 
 
 def _solve_inplace(B: FloatArray, r: FloatArray, m: int) -> None:
@@ -258,6 +402,21 @@ def _eliminate(B: FloatArray, r: FloatArray, c: int, m: int) -> None:
         r[i] -= f * r[c]
 
 
+_KERNEL_HELPERS = (
+    "_matvec",
+    "_matvec_add",
+    "_newmark_update",
+    "_solve_inplace",
+    "_eliminate",
+    "_woodbury_correct",
+    "_modal_predictor",
+    "_ldl_factor_steps",
+    "_ldl_apply",
+    "_modal_correct",
+    "_modal_deflections",
+)
+
+
 def _compiled_kernels() -> dict[str, Callable[..., None]]:
     try:
         import numba
@@ -266,16 +425,39 @@ def _compiled_kernels() -> dict[str, Callable[..., None]]:
         return {}
     # fastmath lets LLVM vectorise the reductions (reassociation only; no NaN/inf shortcuts)
     jit = numba.njit(cache=True, fastmath={"reassoc", "contract", "arcp"})
-    global _matvec, _woodbury_correct, _newmark_update, _solve_inplace, _eliminate
-    _eliminate = jit(_eliminate)
-    _solve_inplace = jit(_solve_inplace)
-    _matvec = jit(_matvec)
-    _newmark_update = jit(_newmark_update)
-    _woodbury_correct = jit(_woodbury_correct)
+    # the helpers are rebound in the module so that the kernels call the compiled versions
+    module = globals()
+    for name in _KERNEL_HELPERS:
+        module[name] = jit(module[name])
     return {"dense": jit(_woodbury_loops), "modal": jit(_woodbury_modal)}
 
 
 _KERNELS: list[dict[str, Callable[..., None]]] = []
+_COMPILED: dict[Callable[..., None], Callable[..., None] | None] = {}
+
+
+def compiled(
+    fn: Callable[..., None], helpers: tuple[Callable[..., Any], ...] = ()
+) -> Callable[..., None] | None:
+    """``fn`` compiled by numba (``cache=True``, strict IEEE arithmetic), ``None`` without it.
+
+    For the element-wise loops of the other LPM modules (stiffness grid, sensor window): no
+    fastmath, so the results equal their numpy references to the last bit in most samples.
+    The ``helpers`` it calls are compiled first and rebound in its module.
+    """
+    if fn not in _COMPILED:
+        try:
+            import numba
+        except ImportError:
+            _COMPILED[fn] = None
+        else:
+            for helper in helpers:
+                if not isinstance(
+                    fn.__globals__[helper.__name__], numba.core.dispatcher.Dispatcher
+                ):
+                    fn.__globals__[helper.__name__] = numba.njit(cache=True)(helper)
+            _COMPILED[fn] = numba.njit(cache=True)(fn)
+    return _COMPILED[fn]
 
 
 def kernel(kind: str) -> Callable[..., None] | None:
@@ -301,19 +483,25 @@ def modal_form(
     return phi, lam, c
 
 
+_CONTROLLER: list[Any] = []
+
+
 @contextlib.contextmanager
 def small_blas() -> Iterator[None]:
     """Single-threaded BLAS/LAPACK for the small dense matrices of an LPM.
 
     Threading a 72 × 72 eigenproblem costs far more in synchronisation than it saves (100×
     slower on a loaded 2-core machine); uses threadpoolctl when installed, else does nothing.
+    The library scan of threadpoolctl (≈ 5 ms) runs once per process.
     """
     try:
-        from threadpoolctl import threadpool_limits
+        from threadpoolctl import ThreadpoolController
     except ImportError:
         yield
         return
-    with threadpool_limits(limits=1):
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    with _CONTROLLER[0].limit(limits=1):
         yield
 
 
@@ -358,7 +546,7 @@ def newmark(
     v0: FloatArray,
     stiffness: StiffnessFn | FloatArray,
     force_shapes: FloatArray,
-    force_gains: GainFn,
+    force_gains: GainFn | FloatArray,
     disp_outputs: FloatArray,
     acc_outputs: FloatArray,
     block_steps: int = BLOCK_STEPS,
@@ -380,8 +568,8 @@ def newmark(
         times (s,) → spring stiffness k(t) (len, m), N/m; or those values at every step.
     force_shapes : ndarray (n, s)
         Load shapes; F(t) = force_shapes @ force_gains(t).
-    force_gains : callable
-        times (s,) → gains (len, s).
+    force_gains : callable or ndarray (n_steps + 1, s)
+        times (s,) → gains (len, s); or the gains at t = 0, dt, …, n_steps·dt.
     disp_outputs, acc_outputs : ndarray (p, n), (r, n)
         Output rows applied to q and q̈.
 
@@ -399,11 +587,16 @@ def newmark(
             t = times[start : start + block_steps]
             k_all[start : start + t.size] = stiffness(t)
     else:
-        k_all = np.asarray(stiffness, dtype=np.float64)
+        k_all = np.ascontiguousarray(stiffness, dtype=np.float64)
         if k_all.shape != (n_steps, system.V.shape[1]):
             raise ModelError(
                 f"stiffness array has shape {k_all.shape}, expected {(n_steps, system.V.shape[1])}"
             )
+    if not callable(force_gains) and np.shape(force_gains) != (n_steps + 1, force_shapes.shape[1]):
+        raise ModelError(
+            f"force gain array has shape {np.shape(force_gains)}, "
+            f"expected {(n_steps + 1, force_shapes.shape[1])}"
+        )
     active = _active_blocks(system, q0, v0, force_shapes)
     for idx, cols in active:
         _integrate_block(
@@ -458,7 +651,7 @@ def _integrate_block(
     k_all: FloatArray,
     times: FloatArray,
     force_shapes: FloatArray,
-    force_gains: GainFn,
+    force_gains: GainFn | FloatArray,
     Wd_full: FloatArray,
     Wa_full: FloatArray,
     out_d: FloatArray,
@@ -472,25 +665,41 @@ def _integrate_block(
     )
     shapes = force_shapes[idx]
     k_start = k_all[0, cols] if len(cols) else sub.k0
-    g0 = force_gains(np.zeros(1))[0]
+    g0 = _initial_gains(force_gains)
     a_init = sub.initial_acceleration(q0[idx], v0[idx], shapes @ g0, k_start)
     state = np.vstack([q0[idx], v0[idx], a_init])
     Wd, Wa = Wd_full[:, idx], Wa_full[:, idx]
-    step = _stepper(sub, dt, shapes, state, Wd, Wa, use_compiled)
+    step = _stepper(sub, cols, dt, shapes, state, Wd, Wa, use_compiled)
     for start in range(0, times.size, block_steps):
-        t = times[start : start + block_steps]
-        gains = np.ascontiguousarray(force_gains(t))
-        dk = np.ascontiguousarray(k_all[start : start + t.size][:, cols] - sub.k0)
-        od, oa = step(dk, gains)
-        out_d[start : start + t.size] += od
-        out_a[start : start + t.size] += oa
+        stop = min(start + block_steps, times.size)
+        gains = np.ascontiguousarray(_gains(force_gains, times, start, stop))
+        step(k_all[start:stop], gains, out_d[start:stop], out_a[start:stop])
 
 
-Stepper = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+def _gains(
+    force_gains: GainFn | FloatArray, times: FloatArray, start: int, stop: int
+) -> FloatArray:
+    """Force gains at steps start + 1 … stop (times[start:stop]) from a callable or an array."""
+    if callable(force_gains):
+        return np.asarray(force_gains(times[start:stop]), dtype=np.float64)
+    return np.asarray(force_gains[start + 1 : stop + 1], dtype=np.float64)
+
+
+def _initial_gains(force_gains: GainFn | FloatArray) -> FloatArray:
+    """Force gains at t = 0."""
+    if callable(force_gains):
+        return np.asarray(force_gains(np.zeros(1))[0], dtype=np.float64)
+    return np.asarray(force_gains[0], dtype=np.float64)
+
+
+Stepper = Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]
+"""(stiffness rows, gain rows, displacement outputs, acceleration outputs): advance the state
+and add the block's outputs."""
 
 
 def _stepper(
     sys_: NewmarkSystem,
+    cols: NDArray[np.int_],
     dt: float,
     shapes: FloatArray,
     state: FloatArray,
@@ -498,7 +707,7 @@ def _stepper(
     Wa: FloatArray,
     use_compiled: bool,
 ) -> Stepper:
-    """A function (Δk block, gain block) → outputs that advances ``state`` in place.
+    """A :data:`Stepper` that advances ``state`` in place (springs ``cols`` of the rows).
 
     Modal kernel when C and K0 diagonalise with M (O(n·m) per step), else the dense kernel,
     else (no numba, or ``use_compiled=False``) the numpy loop.
@@ -507,23 +716,9 @@ def _stepper(
     form = modal_form(M, C, K0) if use_compiled else None
     modal_kernel = kernel("modal") if form is not None else None
     if form is not None and modal_kernel is not None:
-        phi, lam, c = form
-        inv_a = 1.0 / (lam + c * (GAMMA / (BETA * dt)) + 1.0 / (BETA * dt * dt))
-        Vm = np.ascontiguousarray(phi.T @ V)
-        Vmt = np.ascontiguousarray(Vm.T)
-        Z = Vm * inv_a[:, None]
-        S = Vm.T @ Z
-        AF = np.ascontiguousarray(phi.T @ shapes)
-        Wdm, Wam = np.ascontiguousarray(Wd @ phi), np.ascontiguousarray(Wa @ phi)
-        Minv_phi = phi.T @ M  # η = ΦᵀM q
-        mstate = np.ascontiguousarray(state @ Minv_phi.T)
-
-        def run_modal(dk: FloatArray, gains: FloatArray) -> tuple[FloatArray, FloatArray]:
-            od, oa = np.zeros((dk.shape[0], Wd.shape[0])), np.zeros((dk.shape[0], Wa.shape[0]))
-            modal_kernel(inv_a, c, AF, Vmt, Z, S, dk, gains, mstate, dt, Wdm, Wam, od, oa)
-            return od, oa
-
-        return run_modal
+        run = _modal_stepper(form, modal_kernel, sys_, cols, dt, shapes, state, Wd, Wa)
+        if run is not None:
+            return run
     A = K0 + M / (BETA * dt * dt) + C * (GAMMA / (BETA * dt))
     Ainv = np.asarray(np.linalg.inv(A), dtype=np.float64)
     Z = np.ascontiguousarray(Ainv @ V)
@@ -536,16 +731,67 @@ def _stepper(
     Q, R, P = (Ainv @ (x * M + y * C) for x, y in ((a0, a1), (a2, a4), (a3, a5)))
     AF = np.ascontiguousarray(Ainv @ shapes)
 
-    def run_dense(dk: FloatArray, gains: FloatArray) -> tuple[FloatArray, FloatArray]:
-        od, oa = np.zeros((dk.shape[0], Wd.shape[0])), np.zeros((dk.shape[0], Wa.shape[0]))
+    def run_dense(k_rows: FloatArray, gains: FloatArray, od: FloatArray, oa: FloatArray) -> None:
+        dk = np.ascontiguousarray(k_rows[:, cols] - sys_.k0)
+        dd, da = np.zeros((dk.shape[0], Wd.shape[0])), np.zeros((dk.shape[0], Wa.shape[0]))
         if dense is not None:
-            dense(Q, R, P, AF, Vt, Z, S, dk, gains, state, dt, Wd, Wa, od, oa)
+            dense(Q, R, P, AF, Vt, Z, S, dk, gains, state, dt, Wd, Wa, dd, da)
         else:
             F = np.ascontiguousarray(gains @ shapes.T)
-            _woodbury_python(Ainv, M, C, V, Z, S, dk, F, state, dt, Wd, Wa, od, oa)
-        return od, oa
+            _woodbury_python(Ainv, M, C, V, Z, S, dk, F, state, dt, Wd, Wa, dd, da)
+        od += dd
+        oa += da
 
     return run_dense
+
+
+def _deflection_rows(Wd: FloatArray, V: FloatArray) -> NDArray[np.int_]:
+    """Index of the spring column equal to each output row (its deflection), else −1."""
+    out = np.full(Wd.shape[0], -1, dtype=np.int64)
+    for i, row in enumerate(Wd):
+        hits = [j for j in range(V.shape[1]) if np.array_equal(row, V[:, j])]
+        if hits:
+            out[i] = hits[0]
+    return out
+
+
+def _modal_stepper(
+    form: tuple[FloatArray, FloatArray, FloatArray],
+    modal_kernel: Callable[..., None],
+    sys_: NewmarkSystem,
+    cols: NDArray[np.int_],
+    dt: float,
+    shapes: FloatArray,
+    state: FloatArray,
+    Wd: FloatArray,
+    Wa: FloatArray,
+) -> Stepper | None:
+    """The modal kernel's stepper, or ``None`` when S = VᵀA⁻¹V is singular (dependent springs)."""
+    phi, lam, c = form
+    V = sys_.V
+    inv_a = 1.0 / (lam + c * (GAMMA / (BETA * dt)) + 1.0 / (BETA * dt * dt))
+    Vm = phi.T @ V
+    Z = Vm * inv_a[:, None]
+    S = np.ascontiguousarray(Vm.T @ Z)
+    if V.shape[1] and np.linalg.cond(S) > MAX_CONDITION:
+        return None
+    Sinv = np.linalg.inv(S) if V.shape[1] else S.copy()
+    Sinv = np.ascontiguousarray(0.5 * (Sinv + Sinv.T))
+    Vmt, Zt = np.ascontiguousarray(Vm.T), np.ascontiguousarray(Z.T)
+    AF = np.ascontiguousarray(phi.T @ shapes)
+    d_cols = _deflection_rows(Wd, V)
+    Wdm, Wam = np.ascontiguousarray(Wd @ phi), np.ascontiguousarray(Wa @ phi)
+    mstate = np.ascontiguousarray(state @ (phi.T @ sys_.M).T)  # η = ΦᵀM q
+    cols_c, k0 = np.ascontiguousarray(cols, dtype=np.int64), np.ascontiguousarray(sys_.k0)
+
+    def run_modal(k_rows: FloatArray, gains: FloatArray, od: FloatArray, oa: FloatArray) -> None:
+        rows = np.ascontiguousarray(k_rows)
+        modal_kernel(
+            inv_a, c, AF, Vmt, Zt, S, Sinv, rows, cols_c, k0, gains, mstate, dt, d_cols, Wdm,
+            Wam, od, oa,
+        )  # fmt: skip
+
+    return run_modal
 
 
 def newmark_direct(

@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from epicycle.config import GearboxConfig
 from epicycle.errors import ModelError
 from epicycle.models.assembly import MeshInfo
+from epicycle.models.integrate import compiled
 from epicycle.models.params import ModelParams, SetParams
 
 log = logging.getLogger(__name__)
@@ -312,4 +313,124 @@ def mesh_shifts(params: ModelParams, meshes: tuple[MeshInfo, ...], facts: MeshFa
             out[j] = -s.sun_teeth * turn + facts.approach_sun
         else:
             out[j] = s.ring_teeth * turn - s.planet_teeth / 2 + facts.approach_ring
+    return out
+
+
+def _box_mean(x_lo: float, x_hi: float, mean: float, duty: float, step: float) -> float:
+    """Scalar :meth:`SquareWaveStiffness.step_average` (same operations, same rounding)."""
+    width = x_hi - x_lo
+    if width > 1e-12:
+        w_hi, w_lo = np.floor(x_hi), np.floor(x_lo)
+        p_hi = w_hi * duty + min(x_hi - w_hi, duty)
+        p_lo = w_lo * duty + min(x_lo - w_lo, duty)
+        high = (p_hi - p_lo) / width
+    else:
+        high = 1.0 if np.mod(x_lo, 1.0) < duty else 0.0
+    return mean + step * (high - duty)
+
+
+def _grid_step(cycles: FloatArray, t: int) -> float:
+    """``numpy.gradient(cycles)[t]`` (one-sided at the ends)."""
+    n = cycles.shape[0]
+    if n == 1:
+        return 0.0
+    if t == 0:
+        return float(cycles[1] - cycles[0])
+    if t == n - 1:
+        return float(cycles[n - 1] - cycles[n - 2])
+    return float((cycles[t + 1] - cycles[t - 1]) / 2.0)
+
+
+def _defect_factor(x: float, defects: FloatArray, lo: int, hi: int, contact: float) -> float:
+    """1 − (drops of the damaged pairs in contact)/(pairs in contact): defect rows lo … hi."""
+    loss = 0.0
+    for r in range(lo, hi):
+        period = defects[r, 0]
+        y = x - defects[r, 1]
+        local = y - period * np.floor(y / period)  # numpy.mod without a libm fmod
+        if local < 0.0:  # y/period rounded up to an integer
+            local += period
+        elif local >= period:
+            local -= period
+        if local >= defects[r, 2] and local < defects[r, 3]:
+            loss += defects[r, 4]
+    whole = np.floor(contact)
+    pairs = whole + (1.0 if x - np.floor(x) < contact - whole else 0.0)  # x − ⌊x⌋ is exact
+    return 1.0 - loss / pairs
+
+
+def _square_wave_rows(
+    cycles: FloatArray,
+    shifts: FloatArray,
+    levels: FloatArray,
+    level: NDArray[np.int_],
+    frac: FloatArray,
+    defects: FloatArray,
+    first: NDArray[np.int_],
+    contact: FloatArray,
+    factor: FloatArray,
+    column_mesh: NDArray[np.int_],
+    column_scale: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Square-wave stiffness of every spring column on the grid (one pass, see
+    :func:`square_wave_grid`): box-averaged law, load-level interpolation, defects, gravity."""
+    n_mesh = shifts.shape[0]
+    varying = level.shape[0] > 0
+    k = np.empty(n_mesh)
+    for t in range(cycles.shape[0]):
+        dx = _grid_step(cycles, t)
+        lv, f = (level[t], frac[t]) if varying else (0, 0.0)
+        for j in range(n_mesh):
+            x = cycles[t] + shifts[j]
+            lo, hi = x - 0.5 * dx, x + 0.5 * dx
+            kj = _box_mean(lo, hi, levels[lv, j, 0], levels[lv, j, 1], levels[lv, j, 2])
+            if varying:
+                up = levels[lv + 1, j]
+                kj = (1 - f) * kj + f * _box_mean(lo, hi, up[0], up[1], up[2])
+            if first[j + 1] > first[j]:
+                kj = kj * _defect_factor(x, defects, first[j], first[j + 1], contact[j])
+            k[j] = kj * factor[t]
+        for c in range(column_mesh.shape[0]):
+            out[t, c] = k[column_mesh[c]] * column_scale[c]
+
+
+def square_wave_grid(
+    laws: list[MeshStiffness],
+    cycles: FloatArray,
+    shifts: FloatArray,
+    interpolation: tuple[FloatArray, NDArray[np.int_], FloatArray],
+    defects: list[FloatArray],
+    contact: FloatArray,
+    factor: FloatArray,
+    columns: tuple[NDArray[np.int_], FloatArray],
+) -> FloatArray | None:
+    """Stiffness of every spring column (samples × columns, N/m) in one compiled pass.
+
+    The same values as evaluating each mesh's :meth:`SquareWaveStiffness.step_average` at
+    x_j = ``cycles`` + s_j (step width from the grid), interpolating between the load levels
+    ``interpolation`` = (levels_n, level index, fraction; empty index for a constant load),
+    superposing the defect rows of :func:`~epicycle.models.defects.defect_table` over the pairs
+    in contact at contact ratio ``contact[j]`` and multiplying by ``factor`` (gravity) and the
+    column scales ``columns`` = (mesh of column, scale). ``None`` (use the numpy path) without
+    numba or when a law is not exactly the square wave (Fourier series, plug-in laws).
+    """
+    kern = compiled(_square_wave_rows, (_box_mean, _grid_step, _defect_factor))
+    if kern is None or any(type(law) is not SquareWaveStiffness for law in laws):
+        return None
+    loads, level, frac = interpolation
+    table = np.empty((loads.size, len(laws), 3))
+    for i, load_n in enumerate(loads):
+        for j, law in enumerate(laws):
+            assert isinstance(law, SquareWaveStiffness)
+            table[i, j] = [float(v) for v in law._levels(float(load_n))]
+    first = np.concatenate(([0], np.cumsum([d.shape[0] for d in defects]))).astype(np.int64)
+    rows = np.concatenate([*defects, np.zeros((0, 5))])
+    out = np.empty((cycles.size, columns[0].size))
+    kern(
+        np.ascontiguousarray(cycles, dtype=float), np.asarray(shifts, dtype=float), table,
+        np.asarray(level, dtype=np.int64), np.asarray(frac, dtype=float), rows, first,
+        np.asarray(contact, dtype=float), np.ascontiguousarray(factor, dtype=float),
+        np.asarray(columns[0], dtype=np.int64), np.asarray(columns[1], dtype=float), out,
+    )  # fmt: skip
     return out

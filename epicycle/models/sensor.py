@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from epicycle.models.integrate import compiled
+
 FloatArray = NDArray[np.float64]
 
 #: High level of the tacho pulses, V (TTL-like optical probe).
@@ -74,6 +76,80 @@ def ring_sensor_acceleration(
     return np.asarray(local + rigid_tangential_m_per_s2, dtype=float)
 
 
+def _sensor_rows(
+    stiffness: FloatArray,
+    deflection: FloatArray,
+    load: FloatArray,
+    per_load: FloatArray,
+    planets: FloatArray,
+    carrier: FloatArray,
+    sensor_angle: float,
+    gain: float,
+    ring_acc: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Compiled :func:`ring_sensor_channel`: window-weighted dynamic forces plus the rigid part."""
+    n = planets.shape[0]
+    half, turn = np.pi / n, 2 * np.pi
+    for t in range(carrier.shape[0]):
+        acc = 0.0
+        base = carrier[t] - sensor_angle + np.pi
+        for j in range(n):
+            x = base + planets[j]
+            phi = x - turn * np.floor(x / turn) - np.pi  # wrap_pi without a libm fmod
+            if abs(phi) < half:
+                force = stiffness[t, j] * deflection[t, j] - load[t] * per_load[j]
+                acc += 0.5 * (1.0 + np.cos(n * phi)) * force
+        local = sensor_angle - carrier[t]
+        rigid = -ring_acc[t, 0] * np.sin(local) + ring_acc[t, 1] * np.cos(local) + ring_acc[t, 2]
+        out[t] = acc * gain + rigid
+
+
+def ring_sensor_channel(
+    mesh_stiffness_n_per_m: FloatArray,
+    mesh_deflection_m: FloatArray,
+    load_nm: FloatArray,
+    static_force_n_per_nm: FloatArray,
+    planet_angles_rad: FloatArray,
+    carrier_angle_rad: FloatArray,
+    sensor_angle_rad: float,
+    ring_mass_kg: float,
+    ring_pressure_angle_rad: float,
+    ring_acceleration: FloatArray,
+    *,
+    use_compiled: bool = True,
+) -> FloatArray:
+    """:func:`ring_sensor_acceleration` from the ring meshes and the ring body's motion, m/s².
+
+    The dynamic ring–planet force of planet j is k_j·δ_j − T·f_j (stiffness and deflection,
+    samples × N; the quasi-static force ``static_force_n_per_nm`` f_j per N·m of the load
+    ``load_nm`` T removed). ``ring_acceleration`` (samples × 3) holds the ring centre's x, y
+    and its rotation u (as a displacement at the pitch radius); the rigid tangential part at
+    the sensor, local angle φ = sensor − carrier, is −a_x·sin φ + a_y·cos φ + a_u. One
+    compiled pass over the samples when numba is installed, else numpy.
+    """
+    kern = compiled(_sensor_rows) if use_compiled else None
+    if kern is None:
+        force = mesh_stiffness_n_per_m * mesh_deflection_m
+        force = force - load_nm[:, None] * np.asarray(static_force_n_per_nm)[None, :]
+        local = sensor_angle_rad - carrier_angle_rad
+        ax, ay, au = np.asarray(ring_acceleration).T
+        rigid = -ax * np.sin(local) + ay * np.cos(local) + au
+        return ring_sensor_acceleration(
+            force, planet_angles_rad, carrier_angle_rad, sensor_angle_rad,
+            ring_mass_kg, ring_pressure_angle_rad, rigid,
+        )  # fmt: skip
+    out = np.empty(carrier_angle_rad.shape[0])
+    kern(
+        np.asarray(mesh_stiffness_n_per_m, dtype=float), np.asarray(mesh_deflection_m, dtype=float),
+        np.asarray(load_nm, dtype=float), np.asarray(static_force_n_per_nm, dtype=float),
+        np.asarray(planet_angles_rad, dtype=float), np.asarray(carrier_angle_rad, dtype=float),
+        float(sensor_angle_rad), math.cos(ring_pressure_angle_rad) / ring_mass_kg,
+        np.asarray(ring_acceleration, dtype=float), out,
+    )  # fmt: skip
+    return out
+
+
 def tacho_pulses(
     shaft_angle_rev: FloatArray,
     pulses_per_rev: int,
@@ -81,20 +157,27 @@ def tacho_pulses(
     joint_error_rev: float = 0.0,
     missing_pulses: int = 0,
     edge: str = "rising",
+    use_compiled: bool = True,
 ) -> FloatArray:
     """Square tacho pulses (V) of a zebra tape / toothed wheel with ``pulses_per_rev`` bands.
 
     Band i spans [i, i + duty)/ppr of a revolution; the last band (the tape joint) is shifted
     by ``joint_error_rev`` revolutions; the last ``missing_pulses`` bands are absent (missing-
     tooth wheel). For ``edge = "falling"`` the signal is inverted so that the falling edge
-    marks the band start.
+    marks the band start. One compiled pass when numba is installed (``use_compiled``).
     """
     if abs(joint_error_rev) >= 0.5 / pulses_per_rev:
         raise ValueError(
             f"tacho_joint_error_rev: {joint_error_rev} must be below half a band "
             f"({0.5 / pulses_per_rev:.3g} rev)"
         )
-    pos = np.mod(shaft_angle_rev, 1.0) * pulses_per_rev
+    angle = np.ascontiguousarray(shaft_angle_rev, dtype=float)
+    kern = compiled(_tacho_rows) if use_compiled else None
+    if kern is not None:
+        out = np.empty(angle.shape[0])
+        kern(angle, pulses_per_rev, joint_error_rev, missing_pulses, edge == "falling", out)
+        return out
+    pos = np.mod(angle, 1.0) * pulses_per_rev
     band = np.floor(pos).astype(int)
     joint = pulses_per_rev - 1
     # the joint band moves by less than half a pitch: it stays inside [joint − ½, joint + 1)
@@ -106,6 +189,25 @@ def tacho_pulses(
         high &= band < pulses_per_rev - missing_pulses
     high_v = high.astype(float) * TACHO_HIGH_V
     return TACHO_HIGH_V - high_v if edge == "falling" else high_v
+
+
+def _tacho_rows(
+    angle: FloatArray, ppr: int, joint_error: float, missing: int, falling: bool, out: FloatArray
+) -> None:
+    """Compiled :func:`tacho_pulses` (the same operations per sample)."""
+    joint = ppr - 1
+    start = joint + joint_error * ppr
+    for t in range(angle.shape[0]):
+        pos = np.mod(angle[t], 1.0) * ppr
+        band = np.floor(pos)
+        into_joint = pos - start
+        high = (pos - band < TACHO_DUTY and band != joint) or (
+            into_joint >= 0 and into_joint < TACHO_DUTY
+        )
+        if missing and band >= ppr - missing:
+            high = False
+        level = TACHO_HIGH_V if high else 0.0
+        out[t] = TACHO_HIGH_V - level if falling else level
 
 
 def first_edge_index(pulses_v: FloatArray, edge: str = "rising") -> float | None:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -44,16 +45,23 @@ from epicycle.models.assembly import (
     assemble,
     mesh_force_per_nm,
 )
-from epicycle.models.defects import ToothDefect, apply_defects, defects_for
+from epicycle.models.defects import ToothDefect, apply_defects, defect_table, defects_for
 from epicycle.models.integrate import NewmarkSystem, Response, newmark, rayleigh, small_blas
-from epicycle.models.mesh import MeshFacts, MeshStiffness, build_laws, mesh_facts, mesh_shifts
+from epicycle.models.mesh import (
+    MeshFacts,
+    MeshStiffness,
+    build_laws,
+    mesh_facts,
+    mesh_shifts,
+    square_wave_grid,
+)
 from epicycle.models.modal import modes_of
-from epicycle.models.params import ModelParams, Variant, model_params
+from epicycle.models.params import ModelParams, SetParams, Variant, model_params
 from epicycle.models.scenarios import Scenario, build_scenario
 from epicycle.models.sensor import (
     add_noise,
     first_edge_index,
-    ring_sensor_acceleration,
+    ring_sensor_channel,
     tacho_pulses,
 )
 
@@ -111,6 +119,16 @@ class Motion:
     input_accel_rad_s2: FloatArray
     load_nm: FloatArray
 
+    @cached_property
+    def carrier_cos(self) -> FloatArray:
+        """cos of the carrier angle (gravity load and stiffness modulation)."""
+        return np.asarray(np.cos(self.carrier_rad), dtype=np.float64)
+
+    @cached_property
+    def carrier_sin(self) -> FloatArray:
+        """sin of the carrier angle."""
+        return np.asarray(np.sin(self.carrier_rad), dtype=np.float64)
+
 
 def nominal_motion(model: Model, scenario: Scenario) -> Motion:
     """Angles, mesh cycles and input acceleration of the scenario's rigid-body motion.
@@ -125,7 +143,8 @@ def nominal_motion(model: Model, scenario: Scenario) -> Motion:
     cycles = st.sun_teeth * abs(rel) * theta
     carrier = 2 * np.pi * abs(w["carrier"] - w["ring"]) * theta
     omega = 2 * np.pi * scenario.rpm / 60.0
-    accel = np.gradient(omega, scenario.times_s) if omega.size > 1 else np.zeros(1)
+    steady = omega.size < 2 or float(np.ptp(omega)) == 0.0  # exactly zero: skip the gradient
+    accel = np.zeros(omega.size) if steady else np.gradient(omega, scenario.times_s)
     return Motion(scenario.times_s, theta, carrier, cycles, accel, scenario.load_nm)
 
 
@@ -138,17 +157,28 @@ def _evaluate(law: MeshStiffness, x: FloatArray, dx: FloatArray, load_n: float) 
     return np.mean([np.asarray(law(x + o * dx, load_n), dtype=float) for o in offsets], axis=0)
 
 
+def load_interpolation(load_n: FloatArray) -> tuple[FloatArray, NDArray[np.int_], FloatArray]:
+    """Load levels (N), level index and fraction of each sample (empty for a constant load).
+
+    A law is evaluated at :data:`LOAD_LEVELS` loads spanning the range and interpolated
+    linearly in between.
+    """
+    lo, hi = float(load_n.min()), float(load_n.max())
+    if hi - lo <= 1e-9 * max(hi, 1.0):
+        return np.array([lo]), np.zeros(0, dtype=np.int64), np.zeros(0)
+    levels = np.linspace(lo, hi, LOAD_LEVELS)
+    pos = (load_n - lo) / (hi - lo) * (LOAD_LEVELS - 1)
+    i = np.clip(np.floor(pos).astype(np.int64), 0, LOAD_LEVELS - 2)
+    return levels, i, pos - i
+
+
 def _law_at_loads(
     law: MeshStiffness, x: FloatArray, dx: FloatArray, load_n: FloatArray
 ) -> FloatArray:
     """k(x, F(t)) for any law: one call for a constant load, else linear in load levels."""
-    lo, hi = float(load_n.min()), float(load_n.max())
-    if hi - lo <= 1e-9 * max(hi, 1.0):
-        return _evaluate(law, x, dx, lo)
-    levels = np.linspace(lo, hi, LOAD_LEVELS)
-    pos = (load_n - lo) / (hi - lo) * (LOAD_LEVELS - 1)
-    i = np.clip(np.floor(pos).astype(int), 0, LOAD_LEVELS - 2)
-    frac = pos - i
+    levels, i, frac = load_interpolation(load_n)
+    if i.size == 0:
+        return _evaluate(law, x, dx, float(levels[0]))
     out = np.zeros_like(x)
     for level in range(LOAD_LEVELS - 1):
         sel = i == level
@@ -170,7 +200,7 @@ def carrier_gravity_factor(model: Model, motion: Motion) -> FloatArray:
     force = np.maximum(motion.load_nm * mesh_force_per_nm(model.params), 1e-9)
     eps = s.carrier.mass_kg * GRAVITY_M_PER_S2 / (s.n_planets * force)
     return np.asarray(
-        1.0 + np.minimum(eps, MAX_GRAVITY_MODULATION) * np.cos(motion.carrier_rad), dtype=float
+        1.0 + np.minimum(eps, MAX_GRAVITY_MODULATION) * motion.carrier_cos, dtype=float
     )
 
 
@@ -190,27 +220,58 @@ def mesh_stiffness(
     defects: tuple[ToothDefect, ...],
     *,
     gravity: bool = True,
+    use_compiled: bool = True,
 ) -> FloatArray:
-    """Spring stiffness of every V column on the motion's grid (samples × m), N/m."""
+    """Spring stiffness of every V column on the motion's grid (samples × m), N/m.
+
+    One compiled pass over all meshes for the built-in square wave
+    (:func:`~epicycle.models.mesh.square_wave_grid`), else (other laws, no numba,
+    ``use_compiled=False``) each law evaluated with numpy; both give the same values.
+    """
     force = motion.load_nm * mesh_force_per_nm(model.params)
     mean_force = float(np.mean(force))
-    n_sets = len(model.params.sets)
-    dx = np.gradient(motion.mesh_cycles)
     asm = model.assembly
+    mesh_laws = [laws[(m.set_index, m.kind)] for m in asm.meshes]
     factor = carrier_gravity_factor(model, motion) if gravity else None
-    out = np.empty((motion.mesh_cycles.size, asm.V.shape[1]), order="F")
+    tables, contact = [], np.zeros(len(asm.meshes))
     for j, mesh in enumerate(asm.meshes):
-        law = laws[(mesh.set_index, mesh.kind)]
+        contact[j] = _contact_ratio(model, mesh_laws[j], mesh, mean_force)
+        tables.append(
+            defect_table(_defects_of(model, mesh, defects), mesh, _set(model, mesh), contact[j])
+        )
+    if use_compiled:
+        fast = square_wave_grid(
+            mesh_laws, motion.mesh_cycles, model.shifts, load_interpolation(force), tables,
+            contact, np.ones(force.size) if factor is None else factor,
+            (asm.column_mesh, asm.column_scale),
+        )  # fmt: skip
+        if fast is not None:
+            return fast
+    dx = np.gradient(motion.mesh_cycles)
+    out = np.empty((motion.mesh_cycles.size, asm.V.shape[1]))
+    for j, mesh in enumerate(asm.meshes):
         x = motion.mesh_cycles + model.shifts[j]
-        k = _law_at_loads(law, x, dx, force)
-        mine = tuple(d for d in defects if d.set_index % n_sets == mesh.set_index)
-        s = model.params.sets[mesh.set_index]
-        k = apply_defects(k, x, mesh, s, mine, _contact_ratio(model, law, mesh, mean_force))
+        k = _law_at_loads(mesh_laws[j], x, dx, force)
+        mine = _defects_of(model, mesh, defects)
+        k = apply_defects(k, x, mesh, _set(model, mesh), mine, float(contact[j]))
         if factor is not None:
             k = k * factor
         for col in np.flatnonzero(asm.column_mesh == j):
             out[:, col] = k * asm.column_scale[col]
     return out
+
+
+def _set(model: Model, mesh: MeshInfo) -> SetParams:
+    """Parameters of the mesh's planetary set."""
+    return model.params.sets[mesh.set_index]
+
+
+def _defects_of(
+    model: Model, mesh: MeshInfo, defects: tuple[ToothDefect, ...]
+) -> tuple[ToothDefect, ...]:
+    """The defects of the mesh's set (set index −1: the last set)."""
+    n_sets = len(model.params.sets)
+    return tuple(d for d in defects if d.set_index % n_sets == mesh.set_index)
 
 
 def static_load_shape(asm: Assembly, K: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -303,14 +364,11 @@ def run_model(
     gains = np.column_stack(
         [
             motion.load_nm,
-            np.sin(motion.carrier_rad),
-            np.cos(motion.carrier_rad),
+            motion.carrier_sin,
+            motion.carrier_cos,
             motion.input_accel_rad_s2,
         ]
     )
-
-    def index(t: FloatArray) -> NDArray[np.int_]:
-        return np.clip(np.rint(t / dt).astype(int), 0, motion.times_s.size - 1)
 
     g0 = gains[0]
     q0 = q_unit * g0[0]
@@ -325,7 +383,7 @@ def run_model(
         v0=np.zeros(asm.n_dof),
         stiffness=k_grid[1:],
         force_shapes=shapes,
-        force_gains=lambda t: gains[index(t)],
+        force_gains=gains,
         disp_outputs=disp_rows,
         acc_outputs=acc_rows,
     )
@@ -455,28 +513,19 @@ def _sensor_channels(
     asm = model.assembly
     fs = 1.0 / float(motion.times_s[2] - motion.times_s[1])
     ring = [(j, m) for j, m in enumerate(meshes) if m.kind == "ring"]
-    force = np.column_stack([k_grid[1:, m.column] * resp.displacement[:, j] for j, m in ring])
+    stiffness, deflection = _mesh_columns(k_grid, resp, ring)
     # the quasi-static mesh force of the load (its sign follows the loaded flank)
     q_unit = static_load_shape(asm, K)[0]
     per_nm = np.array([asm.k_mean[m.column] * float(asm.V[:, m.column] @ q_unit) for _, m in ring])
-    nominal = motion.load_nm[1:, None] * per_nm[None, :]
     planets = np.array([m.planet_angle_rad for _, m in ring])
     carrier = motion.carrier_rad[1:] - origin_rad  # carrier angle from the angle origin
-    ax, ay, au = resp.acceleration.T
     out = []
     for sensor in cfg.sensors:
         angle = math.radians(sensor.angle_deg or 0.0)
-        local = angle - carrier  # sensor angle in the carrier frame
-        rigid = -ax * np.sin(local) + ay * np.cos(local) + au
-        acc = ring_sensor_acceleration(
-            force - nominal,
-            planets,
-            carrier,
-            angle,
-            s.ring.mass_kg,
-            s.ring_pressure_angle_rad,
-            rigid,
-        )
+        acc = ring_sensor_channel(
+            stiffness, deflection, motion.load_nm[1:], per_nm, planets, carrier, angle,
+            s.ring.mass_kg, s.ring_pressure_angle_rad, resp.acceleration,
+        )  # fmt: skip
         sens = None
         if sensor.sensitivity_mv_per_g is not None:
             sens = sensor.sensitivity_mv_per_g * 1e-3 / 9.80665
@@ -548,8 +597,31 @@ def _torque_channel(
     s = model.params.sets[model.params.sensor_set]
     fs = 1.0 / float(motion.times_s[2] - motion.times_s[1])
     sun = [(j, m) for j, m in enumerate(meshes) if m.kind == "sun"]
-    force = sum(k_grid[1:, m.column] * resp.displacement[:, j] for j, m in sun)
-    return Channel("torque", np.asarray(force) * s.sun.radius_m, fs, "torque", "N*m")
+    stiffness, deflection = _mesh_columns(k_grid, resp, sun)
+    force = np.einsum("ij,ij->i", stiffness, deflection)
+    return Channel("torque", force * s.sun.radius_m, fs, "torque", "N*m")
+
+
+def _mesh_columns(
+    k_grid: FloatArray, resp: Response, meshes: list[tuple[int, MeshInfo]]
+) -> tuple[FloatArray, FloatArray]:
+    """Stiffness and deflection (samples × meshes) of (output row, mesh) pairs, N/m and m.
+
+    Views, not copies, when the columns and rows are evenly spaced (the assembly's order).
+    """
+    cols = [m.column for _, m in meshes]
+    rows = [j for j, _ in meshes]
+    return _take(k_grid[1:], cols), _take(resp.displacement, rows)
+
+
+def _take(a: FloatArray, idx: list[int]) -> FloatArray:
+    """``a[:, idx]``, as a strided view for an arithmetic progression of ``idx``."""
+    if not idx:
+        return a[:, idx]
+    step = idx[1] - idx[0] if len(idx) > 1 else 1
+    if step > 0 and idx == list(range(idx[0], idx[-1] + 1, step)):
+        return a[:, idx[0] : idx[-1] + 1 : step]
+    return a[:, idx]
 
 
 def simulate(
@@ -713,7 +785,7 @@ def _simulate(
 
 def _warn_aliasing(motion: Motion, fs_hz: float) -> None:
     """Log when the mesh frequency exceeds fs/8: its square-wave harmonics alias strongly."""
-    fm = float(np.max(np.gradient(motion.mesh_cycles, motion.times_s)))
+    fm = float(np.max(np.diff(motion.mesh_cycles), initial=0.0)) * fs_hz
     if fm > fs_hz / 8:
         log.warning(
             "fs_hz = %g Hz gives only %.1f samples per mesh cycle (GMF up to %.1f Hz): "
