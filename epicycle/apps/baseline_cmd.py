@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("baseline", help="alarm limits from LPM simulations or recordings")
     p.add_argument("--config", required=True, help="gearbox config (TOML)")
     p.add_argument("--out", required=True, help="baseline JSON to write")
-    p.add_argument("--runs", type=int, default=60, help="healthy Monte-Carlo runs")
+    p.add_argument("--runs", type=int, default=80, help="healthy Monte-Carlo runs")
     p.add_argument("--faulty-runs", type=int, default=10, help="runs per fault and severity")
     p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
     p.add_argument("--duration-s", type=float, default=4.0, help="simulated seconds per run")

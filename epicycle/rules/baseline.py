@@ -14,7 +14,8 @@ z-vector is whitened through the healthy correlation (Ledoit–Wolf shrinkage, L
 2004, so few samples still give a positive definite matrix), and HI = √(zᵀ R⁻¹ z). Under H0
 with Gaussian z, HI² of a *new* window is Hotelling T² with estimated mean and covariance:
 HI² · n(n−p)/(p(n+1)(n−1)) ~ F(p, n−p) (Tracy, Young & Mason 1992, phase-II limit), which
-gives the HI limits and widens them when n is small.
+gives the HI limits and widens them when n is small. Rules with ``fusion = "max"`` use the
+one-sided max-z HI of :mod:`epicycle.rules.fusion` instead (the shipped component rules).
 
 Operating-point normalisation (:mod:`epicycle.rules.normalise`): when the healthy table has
 speed/load columns and enough windows, each indicator's expected healthy trend over the
@@ -47,8 +48,18 @@ from scipy import stats
 
 from epicycle.errors import ConfigError
 from epicycle.rules.calibration import cross_validated_pfa
+from epicycle.rules.fusion import hi_limit, max_score, probit_score, sidak_pfa
+from epicycle.rules.fusion import hotelling_limit as hotelling_limit  # re-exported
+from epicycle.rules.fusion import mahalanobis as mahalanobis  # re-exported
+from epicycle.rules.fusion import shrunk_correlation as shrunk_correlation  # re-exported
 from epicycle.rules.normalise import Normaliser, fit_normaliser
-from epicycle.rules.ruleset import OPERATING_COLUMNS, RuleSet, component_of, config_error
+from epicycle.rules.ruleset import (
+    OPERATING_COLUMNS,
+    Fusion,
+    RuleSet,
+    component_of,
+    config_error,
+)
 from epicycle.rules.thresholds import (
     NormalInverseGamma,
     TailModel,
@@ -63,7 +74,7 @@ SCHEMA_VERSION = 1
 #: Windows a bin needs before it gets its own model (else the pooled bin ``all`` is used).
 MIN_BIN_SAMPLES = 30
 #: Distinct runs/recordings a bin needs (when the table says which window came from which).
-MIN_BIN_GROUPS = 20
+MIN_BIN_GROUPS = 40
 ALL = "all"
 
 
@@ -137,13 +148,27 @@ class IndicatorDoc(_Doc):
 
 
 class HealthDoc(_Doc):
-    """Fused health indicator of one component key."""
+    """Fused health indicator of one component key (``fusion``: T² or one-sided max-z)."""
 
     indicators: tuple[str, ...] = Field(min_length=1)
     correlation: tuple[tuple[float, ...], ...]
     n: float = Field(gt=0)
     alert: float
     alarm: float
+    fusion: Fusion = "t2"
+
+    def limit(self, pfa: float) -> float:
+        """Limit of this HI at false-alarm probability ``pfa``."""
+        return hi_limit(self.fusion, len(self.indicators), self.n, pfa)
+
+    def pfa_at(self, value: float) -> float:
+        """Modelled healthy exceedance probability of an HI value."""
+        p, n = len(self.indicators), self.n
+        if self.fusion == "max":
+            return sidak_pfa(p, value)
+        dof2 = max(n - p, 1.0)
+        t2 = value**2 * n * dof2 / (p * (n + 1) * (n - 1))
+        return float(stats.f.sf(t2, p, dof2))
 
 
 class Bins(_Doc):
@@ -262,8 +287,7 @@ class Baseline(_Doc):
 
     def health_limit(self, key: str, pfa: float) -> float:
         """Limit of the fused HI of component ``key`` at false-alarm probability ``pfa``."""
-        doc = self.health[key]
-        return hotelling_limit(len(doc.indicators), doc.n, pfa)
+        return self.health[key].limit(pfa)
 
     def zscores(self, table: pd.DataFrame, names: Sequence[str]) -> NDArray[np.float64]:
         """Per-window z-scores (rows × names) through each indicator's bin model."""
@@ -278,9 +302,26 @@ class Baseline(_Doc):
                 out[rows, j] = _zscore((doc.bins.get(key) or doc.bins[ALL]).tail, x[rows])
         return out
 
+    def exceedance_z(self, table: pd.DataFrame, names: Sequence[str]) -> NDArray[np.float64]:
+        """One-sided probit scores Φ⁻¹(1 − q) of each window's modelled healthy exceedance
+        probability q (rows × names), through each indicator's bin model
+        (:func:`~epicycle.rules.fusion.probit_score`)."""
+        keys = self.bins.keys_of(table)
+        prepared = self.prepare(table)
+        out = np.full((len(table), len(names)), np.nan)
+        for j, name in enumerate(names):
+            x = _column(prepared, name)
+            for key in np.unique(keys):
+                rows = (keys == key) & np.isfinite(x)
+                if rows.any():
+                    out[rows, j] = probit_score(self.tail(name, str(key)).pfa_at(x[rows]))
+        return out
+
     def health_indicator(self, table: pd.DataFrame, key: str) -> NDArray[np.float64]:
         """Fused HI of component ``key`` for every window (NaN where an input is missing)."""
         doc = self.health[key]
+        if doc.fusion == "max":
+            return max_score(self.exceedance_z(table, doc.indicators))
         z = self.zscores(table, doc.indicators)
         return mahalanobis(z, np.array(doc.correlation))
 
@@ -314,6 +355,7 @@ class Baseline(_Doc):
             out[f"hi:{key}"] = {
                 "n": h.n,
                 "p": len(h.indicators),
+                "fusion": h.fusion,
                 "alert": h.alert,
                 "alarm": h.alarm,
             }
@@ -324,35 +366,6 @@ def _zscore(tail: TailDoc, x: NDArray[np.float64]) -> NDArray[np.float64]:
     tr = Transform(**tail.transform.model_dump())
     nig = tail.nig
     return (tr.forward(x) - nig.mu) / math.sqrt(nig.beta / nig.alpha)
-
-
-def mahalanobis(z: NDArray[np.float64], correlation: NDArray[np.float64]) -> NDArray[np.float64]:
-    """√(zᵀ R⁻¹ z) per row via a Cholesky solve (Mahalanobis 1936)."""
-    chol = np.linalg.cholesky(correlation)
-    w = np.linalg.solve(chol, np.nan_to_num(z).T)
-    hi = np.sqrt(np.sum(w * w, axis=0))
-    hi[np.any(~np.isfinite(z), axis=1)] = np.nan
-    return np.asarray(hi, dtype=np.float64)
-
-
-def hotelling_limit(p: int, n: float, pfa: float) -> float:
-    """Phase-II limit of √T² for p variables and n training windows (Tracy et al. 1992)."""
-    dof2 = max(n - p, 1.0)
-    f = stats.f.isf(pfa, p, dof2)
-    return float(math.sqrt(p * (n + 1) * (n - 1) / (n * dof2) * f))
-
-
-def shrunk_correlation(z: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Ledoit–Wolf shrunk correlation of z-scores (rows with NaN dropped)."""
-    from sklearn.covariance import ledoit_wolf
-
-    rows = z[np.all(np.isfinite(z), axis=1)]
-    if rows.shape[0] < 3:
-        return np.eye(z.shape[1])
-    cov, _ = ledoit_wolf(rows)
-    d = np.sqrt(np.clip(np.diag(cov), 1e-12, None))
-    corr = cov / np.outer(d, d)
-    return np.asarray(0.5 * (corr + corr.T), dtype=np.float64)
 
 
 # --------------------------------------------------------------------------- building
@@ -409,21 +422,33 @@ def health_groups(columns: Iterable[str], rules: RuleSet | None) -> dict[str, tu
     return {k: tuple(v) for k, v in out.items()}
 
 
+def health_fusions(columns: Iterable[str], rules: RuleSet | None) -> dict[str, Fusion]:
+    """Component key → fusion of its HI (``t2`` without a rules file)."""
+    if rules is None:
+        return {}
+    return {key: g.rule.fusion for key, g in rules.groups(list(columns)).items()}
+
+
 def _health_docs(
-    base: Baseline, table: pd.DataFrame, groups: Mapping[str, tuple[str, ...]]
+    base: Baseline,
+    table: pd.DataFrame,
+    groups: Mapping[str, tuple[str, ...]],
+    fusions: Mapping[str, Fusion],
 ) -> dict[str, HealthDoc]:
     out = {}
     for key, names in groups.items():
         z = base.zscores(table, names)
         n = float(np.count_nonzero(np.all(np.isfinite(z), axis=1)))
         corr = shrunk_correlation(z)
+        fusion = fusions.get(key, "t2")
         p = len(names)
         out[key] = HealthDoc(
             indicators=tuple(names),
             correlation=tuple(tuple(r) for r in corr.tolist()),
             n=n,
-            alert=hotelling_limit(p, n, base.pfa_alert),
-            alarm=hotelling_limit(p, n, base.pfa_alarm),
+            alert=hi_limit(fusion, p, n, base.pfa_alert),
+            alarm=hi_limit(fusion, p, n, base.pfa_alarm),
+            fusion=fusion,
         )
     return out
 
@@ -491,7 +516,11 @@ def build_baseline(
         provenance=provenance or _provenance("lpm"),
     )
     base = base.model_copy(
-        update={"health": _health_docs(base, healthy, health_groups(names, rules))}
+        update={
+            "health": _health_docs(
+                base, healthy, health_groups(names, rules), health_fusions(names, rules)
+            )
+        }
     )
     if faulty is not None and len(faulty):
         base = base.model_copy(update={"detection": detection_rates(base, faulty)})
@@ -678,8 +707,8 @@ def _commission_health(
             update={
                 "correlation": tuple(tuple(r) for r in corr.tolist()),
                 "n": n_eff,
-                "alert": hotelling_limit(p, n_eff, base.pfa_alert),
-                "alarm": hotelling_limit(p, n_eff, base.pfa_alarm),
+                "alert": hi_limit(doc.fusion, p, n_eff, base.pfa_alert),
+                "alarm": hi_limit(doc.fusion, p, n_eff, base.pfa_alarm),
             }
         )
     return out

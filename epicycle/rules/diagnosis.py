@@ -22,13 +22,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy import stats
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import ConfigError, EpicycleError
 from epicycle.rules import decide
 from epicycle.rules.baseline import ALL, Baseline, _column
+from epicycle.rules.fusion import max_score, sidak_limit
 from epicycle.rules.identify import Evidence, identify
 from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
 from epicycle.rules.sensor_health import SensorFinding, blocked_sensors, check_recording
@@ -147,6 +147,27 @@ class GroupResult:
     value: float
     threshold: float
     score: float
+    evidence_margin: float = math.nan
+
+
+def evidence_margin(
+    table: pd.DataFrame, base: Baseline | None, group: Group, judged: NDArray[np.bool_]
+) -> float:
+    """How far the group's fault-specific evidence exceeds its own alert limit, in z-units.
+
+    The median over the judged windows of max-z over the rule's ``evidence`` columns, minus
+    the Šidák alert limit of that many columns (:mod:`epicycle.rules.fusion`); NaN when the
+    rule names no evidence. The median, not the max: a fault is present in every window.
+    """
+    names = [
+        c for c in group.columns if group.rule.is_evidence(c) and base and c in base.indicators
+    ]
+    if base is None or not names or not judged.any():
+        return math.nan
+    z = max_score(base.exceedance_z(table.loc[judged], names))
+    if not np.isfinite(z).any():
+        return math.nan
+    return float(np.nanmedian(z)) - sidak_limit(len(names), base.pfa_alert)
 
 
 def _levels(base: Baseline | None, rule: Rule, name: str, bin_key: str) -> decide.Levels:
@@ -181,11 +202,7 @@ def _score(base: Baseline | None, name: str, value: float, bin_key: str) -> floa
     if base is None or not math.isfinite(value):
         return 0.0
     if name.startswith("hi:"):
-        doc = base.health[name[3:]]
-        p, n = len(doc.indicators), doc.n
-        dof2 = max(n - p, 1.0)
-        t2 = value**2 * n * dof2 / (p * (n + 1) * (n - 1))
-        pfa = float(stats.f.sf(t2, p, dof2))
+        pfa = base.health[name[3:]].pfa_at(value)
     else:
         pfa = float(base.tail(name, bin_key).pfa_at(value)[0])
     return float(min(-math.log10(max(pfa, 1e-300)), 300.0))
@@ -224,6 +241,7 @@ def judge_group(
             float(values[i]),
             thr,
             _score(base, name, float(values[i]), str(bins[i])),
+            evidence_margin(table, base, group, judged),
         )
         if best is None or (res.level, res.score) > (best.level, best.score):
             best = res
@@ -309,7 +327,9 @@ def findings_of(
     findings, evidence = [], []
     for r in results:
         comp = r.group.rule.component
-        evidence.append(Evidence(r.group.key, comp, r.group.planet, r.score, r.level))
+        evidence.append(
+            Evidence(r.group.key, comp, r.group.planet, r.score, r.level, r.evidence_margin)
+        )
         if r.level >= decide.ALERT:
             findings.append(
                 Finding(
@@ -362,6 +382,9 @@ def diagnose(
     table = extract_indicators(rec, cfg, baseline) if table is None else table
     results = judge_table(table, baseline, rules, bad)
     findings, evidence = findings_of(results, cfg)
+    identified = identify(evidence)
+    # the identified component's finding first: readers (and the demo table) take the head
+    findings.sort(key=lambda f: (f.component, f.planet) != identified)
     verdict = max((_SEVERITY[f.severity] for f in findings), default=decide.HEALTHY)
     contrib = {}
     if baseline is not None:
@@ -378,7 +401,7 @@ def diagnose(
         indicators=_summary(table, baseline),
         sensor_findings=tuple(sensor),
         evidence=tuple(evidence),
-        identified=identify(evidence),
+        identified=identified,
         contributions=contrib,
     )
 

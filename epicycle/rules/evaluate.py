@@ -13,7 +13,7 @@ Measures, on cases the baseline never saw (new seeds, new operating points):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,6 +44,7 @@ class CaseOutcome:
     verdict: int
     identified: str
     classified: str | None
+    regime: str = "unknown"
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,7 @@ class EvaluationReport:
     window_pfa: dict[str, dict[str, float]]
     roc_auc: dict[str, float]
     designed: dict[str, float]
+    detection_by_regime: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
     outcomes: tuple[CaseOutcome, ...] = field(default=(), repr=False)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -75,6 +77,7 @@ class EvaluationReport:
             "window_pfa": self.window_pfa,
             "roc_auc": self.roc_auc,
             "designed": self.designed,
+            "detection_by_regime": self.detection_by_regime,
         }
 
     def format(self) -> str:
@@ -98,12 +101,9 @@ class EvaluationReport:
                 f"PD {comp}: {d['value']:.3f} [{d['low']:.3f}, {d['high']:.3f}] of "
                 f"{int(d['n'])} cases; ROC-AUC {self.roc_auc.get(comp, float('nan')):.3f}"
             )
-        for key, d in self.window_pfa.items():
-            rows.append(
-                f"window PFA {key}: alert {d['alert']:.4f} (designed "
-                f"{self.designed['pfa_alert']:g}), alarm {d['alarm']:.4f} (designed "
-                f"{self.designed['pfa_alarm']:g}), n={int(d['n'])}"
-            )
+            for regime, r in self.detection_by_regime.get(comp, {}).items():
+                rows.append(f"  {regime}: {r['value']:.3f} of {int(r['n'])}")
+        rows += [self._pfa_row(key, d) for key, d in self.window_pfa.items()]
         ident = self.identification
         rows.append(
             f"component named correctly in {ident['correct']:.3f} of "
@@ -112,6 +112,14 @@ class EvaluationReport:
         if "classifier_agreement" in ident:
             rows.append(f"classifier agrees with the rules in {ident['classifier_agreement']:.3f}")
         return "\n".join(rows)
+
+    def _pfa_row(self, key: str, d: Mapping[str, float]) -> str:
+        levels = [
+            f"{lv} {d[lv]:.4f} [{d[lv + '_low']:.4f}, {d[lv + '_high']:.4f}] "
+            f"(designed {self.designed['pfa_' + lv]:g})"
+            for lv in ("alert", "alarm")
+        ]
+        return f"window PFA {key}: " + ", ".join(levels) + f", n={int(d['n'])}"
 
 
 def _outcome(
@@ -130,7 +138,9 @@ def _outcome(
     if clf is not None:
         votes = pd.Series(clf.predict_table(table))
         classified = str(votes.mode().iloc[0]) if len(votes) else None
-    return CaseOutcome(truth, verdict, label_of(comp, planet), classified)
+    regimes = set(table["regime"].astype(str)) if "regime" in table else set()
+    regime = regimes.pop() if len(regimes) == 1 else "mixed" if regimes else "unknown"
+    return CaseOutcome(truth, verdict, label_of(comp, planet), classified, regime)
 
 
 def _confusion(
@@ -155,11 +165,10 @@ def _window_stats(
     for key, doc in base.health.items():
         hi = base.health_indicator(table, key)
         h = hi[healthy]
-        pfa[key] = {
-            "alert": exceedance_rate(h, doc.alert).value,
-            "alarm": exceedance_rate(h, doc.alarm).value,
-            "n": float(np.isfinite(h).sum()),
-        }
+        pfa[key] = {"n": float(np.isfinite(h).sum())}
+        for level, limit in (("alert", doc.alert), ("alarm", doc.alarm)):
+            r = exceedance_rate(h, limit)  # Clopper–Pearson: few windows, wide intervals
+            pfa[key].update({level: r.value, f"{level}_low": r.low, f"{level}_high": r.high})
         faulty = labels == key
         sel = (healthy | faulty) & np.isfinite(hi)
         if faulty.any() and healthy.any() and sel.any():
@@ -201,6 +210,15 @@ def evaluate_tables(
         cases = [o for o in outcomes if o.truth == lab]
         detection[lab] = proportion(sum(o.verdict > 0 for o in cases), len(cases)).to_dict()
     pfa, auc = _window_stats(base, table, table["_truth"].tolist())
+    by_regime: dict[str, dict[str, dict[str, float]]] = {}
+    for o in outcomes:
+        by_regime.setdefault(o.truth, {}).setdefault(o.regime, {"hits": 0.0, "n": 0.0})
+        cell = by_regime[o.truth][o.regime]
+        cell["hits"] += float(o.verdict > 0)
+        cell["n"] += 1.0
+    for cells in by_regime.values():
+        for cell in cells.values():
+            cell["value"] = cell["hits"] / cell["n"]
     return EvaluationReport(
         labels,
         _confusion([(o.truth, o.identified) for o in outcomes], labels),
@@ -211,6 +229,7 @@ def evaluate_tables(
         pfa,
         auc,
         {"pfa_alert": base.pfa_alert, "pfa_alarm": base.pfa_alarm},
+        {k: v for k, v in by_regime.items() if k != "none"},
         tuple(outcomes),
     )
 

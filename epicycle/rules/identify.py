@@ -3,10 +3,14 @@
 Rule-based: every judged group (component instance) gets an evidence score, the modelled
 healthy exceedance probability of its worst window expressed as −log10(pfa) (a "surprise"
 score that makes indicators of different units and distributions comparable; Bechhoefer &
-Bernhard 2007 normalise HUMS indicators the same way). The located component (not
-``unknown``) with the largest score among the groups that raised a finding is named; the
-planet index comes from the naming rule (``planet<k>_*``), i.e. from the separated
-per-planet averages.
+Bernhard 2007 normalise HUMS indicators the same way), and the margin by which its
+fault-specific evidence (the rule's ``evidence`` columns: the member's own fault lines)
+exceeds its own limit in z-units. Once a located group raised a finding, the component with
+the largest margin is named: broadband shape metrics respond to a neighbour's fault too
+(measured on the LPM: a planet spall raised the other planets' kurtosis, a ring spall the
+planets' energy ratios), the fault lines of a member do not. Without margins the raised
+group with the highest (level, score) is named. The planet index comes from the naming rule
+(``planet<k>_*``), i.e. from the separated per-planet averages.
 
 Learnt: a linear classifier (linear discriminant analysis, Fisher 1936, or multinomial
 logistic regression, scikit-learn) trained on simulated healthy/faulty indicator vectors with
@@ -18,6 +22,7 @@ anything and needs no scikit-learn.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -31,20 +36,26 @@ from epicycle.errors import ConfigError
 
 @dataclass(frozen=True)
 class Evidence:
-    """Evidence of one group: component, planet, score (−log10 pfa) and level reached."""
+    """Evidence of one group: component, planet, score (−log10 pfa), level reached and the
+    margin of its fault-specific evidence over its own limit (z-units, NaN: none)."""
 
     key: str
     component: str
     planet: int | None
     score: float
     level: int
+    margin: float = math.nan
 
 
 def identify(evidence: Sequence[Evidence]) -> tuple[str, int | None]:
-    """The component (and planet) with the strongest evidence among raised findings.
+    """The faulty component (and planet) once a located finding was raised.
 
-    Returns ``("none", None)`` when nothing was raised, ``("unknown", None)`` when only
-    machine-level (unlocated) evidence was raised.
+    Named by the component whose fault-specific evidence exceeds its own limit most (largest
+    ``margin``, over every located group that has evidence, raised or not: broadband shape
+    metrics of a neighbour may fire first, its own fault lines are specific); without
+    evidence margins, the raised group with the highest (level, score). Returns
+    ``("none", None)`` when nothing was raised, ``("unknown", None)`` when only machine-level
+    (unlocated) evidence was raised.
     """
     raised = [e for e in evidence if e.level > 0]
     if not raised:
@@ -52,7 +63,11 @@ def identify(evidence: Sequence[Evidence]) -> tuple[str, int | None]:
     located = [e for e in raised if e.component != "unknown"]
     if not located:
         return "unknown", None
-    best = max(located, key=lambda e: (e.level, e.score))
+    with_margin = [e for e in evidence if e.component != "unknown" and math.isfinite(e.margin)]
+    if with_margin:
+        best = max(with_margin, key=lambda e: (e.margin, e.score))
+    else:
+        best = max(located, key=lambda e: (e.level, e.score))
     return best.component, best.planet
 
 

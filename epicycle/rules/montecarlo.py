@@ -322,7 +322,7 @@ def truth_labels(table: pd.DataFrame) -> list[str]:
 class MonteCarloSettings:
     """Sizes of a Monte-Carlo baseline."""
 
-    runs: int = 60
+    runs: int = 80
     faulty_runs: int = 10
     seed: int = 0
     severities: tuple[float, ...] = (0.5, 1.0)

@@ -54,6 +54,9 @@ OPERATING_COLUMNS = frozenset(
 COMPONENTS = ("sun", "planet", "ring", "carrier", "unknown")
 Component = Literal["sun", "planet", "ring", "carrier", "unknown"]
 Severity = Literal["alert", "alarm"]
+#: How a health-indicator rule fuses its indicators (``baseline.py``): Hotelling T² of all
+#: z-scores (two-sided) or the largest one-sided z with a Šidák-adjusted limit.
+Fusion = Literal["t2", "max"]
 REGIMES = ("stationary", "run-up", "run-down", "variable", "variable-load", "variable-speed")
 
 _NAME_RULE = re.compile(r"^(?P<member>sun|ring|carrier|planet)(?P<k>\d+)?_")
@@ -130,6 +133,8 @@ class Rule(_Model):
     latch: bool = True
     severity: Severity = "alarm"
     enabled: bool = True
+    fusion: Fusion = "t2"
+    evidence: tuple[str, ...] = ()
 
     @field_validator("alert", "alarm", "alert_off", "alarm_off")
     @classmethod
@@ -137,6 +142,10 @@ class Rule(_Model):
         if isinstance(v, str) and not _LEVEL_REF.match(v):
             raise ValueError(f"{v!r} is neither a number nor 'alert', 'alarm' or 'pfa:<p>'")
         return v
+
+    def is_evidence(self, column: str) -> bool:
+        """True when ``column`` is fault-specific evidence of this rule (identification)."""
+        return any(fnmatch.fnmatchcase(column, p) for p in self.evidence)
 
     def matches(self, column: str) -> bool:
         """True when ``column`` feeds this rule (patterns, else the naming rule)."""

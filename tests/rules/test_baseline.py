@@ -81,7 +81,12 @@ def test_detection_rates_per_indicator_and_hi(base: Baseline) -> None:
     # z-shift (3, 3) through correlation 0.8: HI² is noncentral χ²(2, δ² = 18/1.8)
     expected = stats.ncx2.sf(base.health["sun"].alert ** 2, 2, 18 / 1.8)
     assert det["hi:sun"]["sun-crack"]["alert"] == pytest.approx(expected, abs=0.08)
-    expected = stats.norm.sf(stats.norm.isf(1e-3) - 3.0)  # a 3σ shift against a 1e-3 limit
+    # a 3σ shift against each bin's 1e-3 limit (the fast bin's level is 3 higher)
+    for key, offset in (("s0_l0", 0.0), ("s1_l0", 3.0)):
+        limit = base.level("sun_fault_db", "alarm", key) - offset
+        assert stats.norm.isf(5e-3) < limit < stats.norm.isf(2e-4)
+    limits = [base.level("sun_fault_db", "alarm", k) - o for k, o in (("s0_l0", 0), ("s1_l0", 3))]
+    expected = float(np.mean(stats.norm.sf(np.array(limits) - 3.0)))
     assert det["sun_fault_db"]["sun-crack"]["alarm"] == pytest.approx(expected, abs=0.07)
     assert det["raw_rms"]["sun-crack"]["alert"] < 0.05
     assert det["sun_fault_db"]["sun-crack"]["n"] == 400

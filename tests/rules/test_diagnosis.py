@@ -140,3 +140,29 @@ def test_generic_mode_needs_a_baseline() -> None:
     with pytest.raises(ConfigError) as err:
         diagnose(_rec(), cfg)
     assert err.value.key == "baseline"
+
+
+def test_component_named_by_its_own_fault_evidence(minimal_config: GearboxConfig) -> None:
+    """A neighbour's shape metric fires harder (cross-talk), the faulty planet's own fault
+    lines name it; its finding comes first."""
+    rules = load_rules()
+
+    def table(n: int, seed: int, kurtosis2: float = 0.0, fault1: float = 0.0) -> pd.DataFrame:
+        t = _table(np.random.default_rng(seed), n)
+        rng = np.random.default_rng(seed + 100)
+        t["planet1_fault_db"] += fault1 * 2.0  # σ = 2 dB
+        for k in (1, 2, 3):
+            t[f"planet{k}_kurtosis"] = rng.normal(3.0, 0.2, n) + (kurtosis2 if k == 2 else 0)
+        return t
+
+    # LPM-sized baseline (≈ 80 runs × 3 windows)
+    base = build_baseline(table(250, 20), rules=rules)
+    assert base.health["planet1"].fusion == "max"
+    d = diagnose(_rec(), minimal_config, base, rules, table=table(12, 21, 0.2 * 8, 3.5))
+    raised = {(f.component, f.planet) for f in d.findings}
+    assert {("planet", 1), ("planet", 2)} <= raised
+    scores = {e.key: e for e in d.evidence}
+    assert scores["planet2"].score > scores["planet1"].score  # planet 2 fired harder …
+    assert scores["planet1"].margin > 1.0 > scores["planet2"].margin  # … planet 1's lines
+    assert d.identified == ("planet", 1)
+    assert (d.findings[0].component, d.findings[0].planet) == ("planet", 1)

@@ -217,6 +217,16 @@ def test_evaluate_on_fresh_cases(cfg: GearboxConfig, mc_baseline) -> None:  # ty
     text = report.format()
     assert "PD sun" in text
     assert "confusion" in text
+    # per-regime PD adds up to the pooled PD; window PFA carries its binomial interval
+    for lab, cells in report.detection_by_regime.items():
+        assert set(cells) <= {"stationary", "run-up"}
+        hits = sum(c["hits"] for c in cells.values())
+        assert hits / sum(c["n"] for c in cells.values()) == pytest.approx(
+            report.detection[lab]["value"]
+        )
+    for d in report.window_pfa.values():
+        assert d["alert_low"] <= d["alert"] <= d["alert_high"]
+        assert d["alarm"] <= d["alert"]
 
 
 @pytest.mark.slow

@@ -29,9 +29,11 @@ def test_default_rules_group_todays_and_tomorrows_names() -> None:
         "sun_rms",
         "planet1_fault_db",
         "planet2_fault_db",
+        "planet3_kurtosis",
         "planet3_residual_kurtosis",
         "ring_fault_db",
-        "tsa_fm4",
+        "tsa_kurtosis",
+        "raw_kurtosis",
         "residual_kurtosis",
         "raw_rms",
         "rpm_mean",
@@ -46,14 +48,28 @@ def test_default_rules_group_todays_and_tomorrows_names() -> None:
     groups = rules.groups(cols)
     assert groups["sun"].columns == ("sun_fault_db",)
     assert groups["planet4"].columns == ("planet4_fault_db",)  # a fourth planet joins by name
+    # curated: the planet's own kurtosis is judged, its residual kurtosis only reported
     assert groups["planet3"].planet == 3
+    assert groups["planet3"].columns == ("planet3_kurtosis",)
+    assert groups["planet3"].rule.fusion == "max"
+    assert groups["planet1"].rule.is_evidence("planet1_fault_db")
     assert groups["unknown"].columns == ("centroid__a1",)
     assert groups["unknown.spectral_distance"].columns == ("spec_dist__a1",)
-    assert groups["unknown.machine"].columns == ("tsa_fm4", "residual_kurtosis")
-    assert groups["unknown.other"].columns == ("raw_rms", "brand_new_indicator")
+    # unlocated evidence and new indicators are reported, not judged
+    assert "unknown.machine" not in groups
+    assert "unknown.other" not in groups
     taken = {c for g in groups.values() for c in g.columns}
     # claimed by disabled rules (reported, not judged) or operating columns
-    assert taken.isdisjoint({"sun_rms", "planet1_n_averages", "rms__a1", "rpm_mean"})
+    assert taken.isdisjoint(
+        {
+            "sun_rms",
+            "planet1_n_averages",
+            "rms__a1",
+            "rpm_mean",
+            "brand_new_indicator",
+            "tsa_kurtosis",
+        }
+    )
 
 
 def test_patterns_override_naming_rule() -> None:

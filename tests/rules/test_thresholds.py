@@ -182,3 +182,29 @@ def test_power_llf_matches_scipy() -> None:
         assert _power_llf(v, lm, "yeo-johnson") == pytest.approx(
             stats.yeojohnson_llf(lm, v), rel=1e-10
         )
+
+
+def test_gpd_fit_bounds_short_tails_on_small_samples() -> None:
+    from epicycle.rules.thresholds import GPD_FREE_SHAPE_EXCEEDANCES, gpd_fit, gpd_pwm
+
+    rng = np.random.default_rng(11)
+    # uniform excesses: a bounded tail, PWM shape −1 in expectation
+    small = rng.uniform(0.0, 2.0, 24)
+    assert gpd_pwm(small)[0] < -0.3
+    assert gpd_fit(small) == (0.0, pytest.approx(float(np.mean(small))))
+    large = rng.uniform(0.0, 2.0, 4 * GPD_FREE_SHAPE_EXCEEDANCES)
+    assert gpd_fit(large) == gpd_pwm(large)  # enough exceedances: the estimate stands
+    heavy = rng.pareto(3.0, 24)  # ξ = 1/3 > 0 is never altered
+    assert gpd_fit(heavy) == gpd_pwm(heavy)
+
+
+def test_small_sample_alarm_limit_is_not_the_sample_maximum() -> None:
+    """A bounded-looking tail from 240 samples must still extrapolate past its maximum."""
+    rng = np.random.default_rng(12)
+    x = rng.normal(size=240)
+    tm = fit_tail(x)
+    assert tm.kind == "gpd"
+    limit = tm.threshold(1e-3)
+    assert limit > x.max()
+    # errs on the quiet side, within a factor 20 of the design (true N(0,1) tail)
+    assert 5e-5 < stats.norm.sf(limit) < 1.5e-3
