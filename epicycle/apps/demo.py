@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="simulate a fleet, build the baseline, diagnose, report")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--duration", type=float, default=6.0, help="seconds per recording")
-    p.add_argument("--baseline-runs", type=int, default=30, help="healthy Monte-Carlo runs")
+    p.add_argument("--baseline-runs", type=int, default=80, help="healthy Monte-Carlo runs")
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--seed", type=int, default=2026, help="seed of the fleet's noise")
     p.set_defaults(func=run)

@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--baseline-runs",
         type=int,
-        default=40,
+        default=80,
         help="healthy Monte-Carlo runs when the LPM baseline must be built",
     )
     p.add_argument(
