@@ -135,7 +135,7 @@ def track_speed(
     # relative precision of a line's frequency grows with its order and its prominence
     best = int(np.argmax(np.log(o) + np.median(on_path, axis=0)))
     speed = _refine_on_line(mag, freqs, o[best] * coarse) / o[best]
-    prominence = 20.0 * np.log10(np.e) * on_path.max(axis=1)
+    prominence = 20.0 / math.log(10.0) * on_path.max(axis=1)  # natural log → dB
     return SpeedTrack(np.asarray(centres + t0_s, dtype=np.float64), speed, prominence)
 
 
