@@ -1,0 +1,214 @@
+"""Local-path planet averages: planet separation immune to rigid-body ring motion.
+
+McFadden's windowed separation (:mod:`epicycle.pipeline.tsa`) assumes the sensor hears a
+planet only while it passes. :func:`local_planet_averages` fits, per planet-tooth bin, the
+pass window together with the carrier orders of the rigid-body ring motion, so a fault on one
+planet is credited to that planet only (see the function's docstring for the model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from epicycle.core import AngleSignal, FloatArray
+from epicycle.errors import SignalError
+from epicycle.kinematics import PlanetaryStage
+from epicycle.pipeline.tsa import (
+    RIGID_RING_ORDERS,
+    SeparationSettings,
+    SyncAverage,
+    _bin_offset,
+    _check_carrier,
+    _fill_empty,
+    default_samples_per_tooth,
+    default_width_rev,
+    mesh_per_carrier_rev,
+    pass_angles_rev,
+    pass_window,
+    tooth_grid,
+)
+
+#: Smallest acceptable reciprocal condition number of a bin's normal matrix (below: no data).
+MIN_BIN_RCOND = 1e-8
+
+
+@dataclass(frozen=True, eq=False)
+class _NormalEquations:
+    """Per carrier revolution and planet-1 bin: Gram matrices, right-hand sides, Σx²."""
+
+    gram: FloatArray  # (revs, bins, p, p)
+    rhs: FloatArray  # (revs, bins, p)
+    xx: FloatArray  # (revs, bins)
+
+
+def _regressors(
+    grid: FloatArray, centres: FloatArray, width: float, window: str, orders: int
+) -> FloatArray:
+    """Rows: each planet's pass window, then 1, cos 2πmθ, sin 2πmθ for m = 1 … ``orders``."""
+    rows = [pass_window(np.mod(grid - c + 0.5, 1.0) - 0.5, width, window) for c in centres]
+    rows.append(np.ones_like(grid))
+    for m in range(1, orders + 1):
+        rows += [np.cos(2 * np.pi * m * grid), np.sin(2 * np.pi * m * grid)]
+    return np.asarray(rows, dtype=np.float64)
+
+
+def _normal_equations(
+    x2d: FloatArray, bins2d: NDArray[np.int_], regs: FloatArray, n_bins: int
+) -> _NormalEquations:
+    """Accumulate the least-squares normal equations of every (revolution, bin) cell."""
+    n_revs = x2d.shape[0]
+    p = regs.shape[0]
+    flat = (np.arange(n_revs)[:, None] * n_bins + bins2d).ravel()
+    size = n_revs * n_bins
+    tiled = np.tile(regs, (1, n_revs))  # the regressors repeat every carrier revolution
+    x = x2d.ravel()
+    gram = np.empty((size, p, p))
+    for i in range(p):
+        for j in range(i, p):
+            gram[:, i, j] = gram[:, j, i] = np.bincount(flat, tiled[i] * tiled[j], size)
+    rhs = np.stack([np.bincount(flat, tiled[i] * x, size) for i in range(p)], axis=1)
+    xx = np.asarray(np.bincount(flat, x * x, size), dtype=np.float64)
+    return _NormalEquations(
+        gram.reshape(n_revs, n_bins, p, p),
+        np.asarray(rhs, dtype=np.float64).reshape(n_revs, n_bins, p),
+        xx.reshape(n_revs, n_bins),
+    )
+
+
+def _solve(gram: FloatArray, rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Least-squares coefficients of each cell and the diagonal of G⁻¹ (NaN where singular)."""
+    coef = np.full(rhs.shape, np.nan)
+    diag = np.full(rhs.shape, np.nan)
+    ok = np.trace(gram, axis1=-2, axis2=-1) > 0
+    if ok.any():
+        eig = np.linalg.eigvalsh(gram[ok])
+        ok[ok] = eig[..., 0] > MIN_BIN_RCOND * eig[..., -1]
+    if ok.any():
+        inv = np.linalg.inv(gram[ok])
+        coef[ok] = np.einsum("...ij,...j->...i", inv, rhs[ok])
+        diag[ok] = np.diagonal(inv, axis1=-2, axis2=-1)
+    return coef, diag
+
+
+@dataclass(frozen=True, eq=False)
+class _Fit:
+    """Joint fit of all planets per planet-1 bin: amplitudes, halves, convergence, noise."""
+
+    coef: FloatArray  # (bins, p)
+    diag: FloatArray  # (bins, p)
+    half_difference: FloatArray  # (bins, p)
+    steps: FloatArray  # (revs − 1, bins, p): change of the fit as each revolution is added
+    residual_var: FloatArray  # (bins,)
+
+
+def _fit(ne: _NormalEquations, n_planets: int) -> _Fit:
+    gram, rhs = ne.gram.sum(0), ne.rhs.sum(0)
+    coef, diag = _solve(gram, rhs)
+    covered = np.isfinite(coef[:, 0])
+    # residual variance (Σx² − cᵀr)/(n − p), n = hits (Gram entry of the constant regressor)
+    dof = gram[:, n_planets, n_planets] - gram.shape[-1]
+    resid = ne.xx.sum(0) - np.einsum("bj,bj->b", np.nan_to_num(coef), rhs)
+    var = np.where(covered & (dof > 0), np.maximum(resid, 0.0) / np.maximum(dof, 1.0), 0.0)
+    halves = [_solve(ne.gram[p::2].sum(0), ne.rhs[p::2].sum(0))[0] for p in (0, 1)]
+    both = np.isfinite(halves[0]) & np.isfinite(halves[1])
+    half = np.where(both, 0.5 * (np.nan_to_num(halves[0]) - np.nan_to_num(halves[1])), 0.0)
+    steps = np.zeros((0, *coef.shape))
+    if ne.gram.shape[0] >= 2:
+        run = _solve(np.cumsum(ne.gram, 0), np.cumsum(ne.rhs, 0))[0]
+        ok = np.isfinite(run[1:]) & np.isfinite(run[:-1])
+        steps = np.where(ok, np.nan_to_num(run[1:]) - np.nan_to_num(run[:-1]), 0.0)
+    return _Fit(coef=coef, diag=diag, half_difference=half, steps=steps, residual_var=var)
+
+
+def _planet_summary(fit: _Fit, n: int, shift: int, teeth: int, unit: str) -> SyncAverage:
+    """Planet ``n`` (0-based) of the joint fit, rolled from planet-1 bins to its own bins."""
+    a = np.roll(fit.coef[:, n], shift)
+    covered = np.isfinite(a)
+    g = np.roll(fit.diag[:, n], shift)
+    var = np.roll(fit.residual_var, shift)
+    samples = _fill_empty(np.where(covered, a, 0.0), covered)
+    samples.setflags(write=False)
+    neff = np.where(covered, 1.0 / np.where(covered, g, 1.0), 0.0)
+    scale = float(np.sqrt(np.mean(samples**2)))
+    steps = np.roll(fit.steps[:, :, n], shift, axis=1) if fit.steps.size else fit.steps[:, :, 0]
+    conv = np.sqrt(np.mean(steps**2, axis=1)) / scale if scale > 0 else np.zeros(len(steps))
+    return SyncAverage(
+        name=f"planet{n + 1}",
+        samples=samples,
+        teeth=teeth,
+        n_averages=float(np.median(neff[covered])) if covered.any() else 0.0,
+        noise_rms=float(np.sqrt(np.mean(np.where(covered, var * np.nan_to_num(g), 0.0)))),
+        coverage=float(np.mean(covered)),
+        convergence=np.asarray(conv, dtype=np.float64),
+        noise_samples=np.roll(fit.half_difference[:, n], shift),
+        unit=unit,
+    )
+
+
+def local_planet_averages(
+    sig: AngleSignal,
+    stage: PlanetaryStage,
+    sensor_angle_deg: float,
+    settings: SeparationSettings | None = None,
+    *,
+    rigid_orders: int = RIGID_RING_ORDERS,
+) -> list[SyncAverage]:
+    """Per-planet averages of the local transmission path, immune to rigid-body ring motion.
+
+    McFadden's separation (:func:`epicycle.pipeline.tsa.planet_averages`) credits planet n
+    with everything the sensor records while n passes it. A real ring also moves as a rigid
+    body (rotation, and a translation that a tangential sensor sees as cos(ψ − β) of the
+    excitation's direction ψ), so a tooth fault on one planet reaches the sensor at every
+    carrier angle and lands, aligned to the tooth count, in the averages of the planets that
+    pass while its rigid response is strongest: on the LPM bench a planet spall read within
+    0.2–0.8 dB in the faulty planet's and a neighbour's windows. The planets' teeth turn
+    together, so planet n's tooth bin is planet 1's shifted by a constant; every sample of a
+    planet-1 bin b, taken at carrier angle θ, is fitted by least squares over whole carrier
+    revolutions as
+
+        x ≈ Σ_n a_n,b·w(θ − θ_n) + c_b0 + Σ_{m=1}^{R} (c_bm cos 2πmθ + s_bm sin 2πmθ),
+
+    w the pass window of ``settings`` centred on each planet's pass θ_n. The rigid-body paths
+    modulate a tooth-locked signal only at carrier orders |m| ≤ R = ``rigid_orders``
+    (rotation m = 0, translation m = ±1: Parker & Lin 2004, J. Mech. Des. 126; the orders the
+    sideband pass-phase estimator of :mod:`.tsa` leaves out), so the nuisance terms absorb
+    them, and fitting all planets jointly removes the leakage of one planet's window into
+    another's (McFadden 1994, J. Vib. Acoust. 116, on window leakage). a_n,b is planet n's
+    local-path amplitude at its pass centre, at planet-n tooth bin b + (offset of n). The
+    price is the local energy at |m| ≤ R (about half for a Hann lobe of width 1/N) and N + 2R
+    unknowns per bin: each bin needs hits spread over the revolution, so use windows of a
+    planet hunting period, Z_p/gcd(M, Z_p) carrier revolutions, or more.
+
+    Returns
+    -------
+    list of SyncAverage
+        ``planet1`` … ``planetN``: ``samples`` = a_n (Z_p·Q bins, bin 0 as in
+        :func:`~epicycle.pipeline.tsa.planet_averages`); ``n_averages`` = median of
+        1/(G⁻¹)_nn (the fit's effective count); ``noise_rms`` from the fit residual;
+        ``noise_samples`` = half the difference of the fits of even and odd revolutions;
+        ``convergence`` as each revolution is added; ill-conditioned bins interpolated.
+    """
+    st = settings or SeparationSettings()
+    _check_carrier(sig, "local planet separation")
+    if rigid_orders < 0:
+        raise SignalError(f"local planet separation: rigid_orders must be ≥ 0, got {rigid_orders}")
+    m = mesh_per_carrier_rev(stage)
+    width = st.width_rev if st.width_rev is not None else default_width_rev(stage)
+    q = st.samples_per_tooth or default_samples_per_tooth(sig, m, stage.n_planets)
+    per_rev = m * q
+    x2d = tooth_grid(sig, m, q).reshape(sig.n_revs, per_rev)
+    grid = np.arange(per_rev) / per_rev
+    index = ((round(sig.start_rev) + np.arange(sig.n_revs)) * per_rev)[:, None] + np.arange(per_rev)
+    n_bins = stage.planet_teeth * q
+    offsets = [_bin_offset(stage, q * m, alpha) for alpha in stage.planet_angles_rad]
+    centres = pass_angles_rev(stage, sensor_angle_deg)
+    regs = _regressors(grid, centres, width, st.window, rigid_orders)
+    ne = _normal_equations(x2d, np.mod(index + offsets[0], n_bins), regs, n_bins)
+    fit = _fit(ne, stage.n_planets)
+    return [
+        _planet_summary(fit, n, off - offsets[0], stage.planet_teeth, sig.unit)
+        for n, off in enumerate(offsets)
+    ]
