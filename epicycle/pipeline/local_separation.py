@@ -56,40 +56,76 @@ def _regressors(
 
 
 def _normal_equations(
-    x2d: FloatArray, bins2d: NDArray[np.int_], regs: FloatArray, n_bins: int
+    x2d: FloatArray, first_bins: NDArray[np.int_], regs: FloatArray, n_bins: int
 ) -> _NormalEquations:
-    """Accumulate the least-squares normal equations of every (revolution, bin) cell."""
-    n_revs = x2d.shape[0]
+    """Accumulate the least-squares normal equations of every (revolution, bin) cell.
+
+    ``first_bins`` are the bins of the first revolution's samples; revolution r's are shifted
+    by r·(samples per rev) mod ``n_bins`` while the regressors repeat, so the Gram matrices
+    of one revolution, rolled, serve them all.
+    """
+    n_revs, per_rev = x2d.shape
     p = regs.shape[0]
-    flat = (np.arange(n_revs)[:, None] * n_bins + bins2d).ravel()
-    size = n_revs * n_bins
-    tiled = np.tile(regs, (1, n_revs))  # the regressors repeat every carrier revolution
-    x = x2d.ravel()
-    gram = np.empty((size, p, p))
+    shift = per_rev % n_bins
+    gram0 = np.empty((n_bins, p, p))
     for i in range(p):
         for j in range(i, p):
-            gram[:, i, j] = gram[:, j, i] = np.bincount(flat, tiled[i] * tiled[j], size)
+            gram0[:, i, j] = gram0[:, j, i] = np.bincount(first_bins, regs[i] * regs[j], n_bins)
+    rows = (np.arange(n_revs) * shift) % n_bins
+    take = (np.arange(n_bins)[None, :] - rows[:, None]) % n_bins  # roll of each revolution
+    flat = np.arange(n_revs)[:, None] * n_bins + (first_bins[None, :] + rows[:, None]) % n_bins
+    flat = flat.ravel()
+    size = n_revs * n_bins
+    x = x2d.ravel()
+    tiled = np.tile(regs, (1, n_revs))
     rhs = np.stack([np.bincount(flat, tiled[i] * x, size) for i in range(p)], axis=1)
     xx = np.asarray(np.bincount(flat, x * x, size), dtype=np.float64)
     return _NormalEquations(
-        gram.reshape(n_revs, n_bins, p, p),
+        gram0[take],
         np.asarray(rhs, dtype=np.float64).reshape(n_revs, n_bins, p),
         xx.reshape(n_revs, n_bins),
     )
 
 
+def _cholesky_solve(gram: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Coefficients of many small normal equations at once (NaN where G is near singular).
+
+    A column-by-column Cholesky factorisation vectorised over the cells, cells on the last
+    (contiguous) axis (p ≤ ~8 unknowns, thousands of cells: far faster than batched LAPACK
+    calls); a cell is singular when a pivot falls below :data:`MIN_BIN_RCOND` times its
+    largest diagonal entry.
+    """
+    shape, p = rhs.shape, rhs.shape[-1]
+    g = np.ascontiguousarray(np.moveaxis(gram.reshape(-1, p, p), 0, -1))  # (p, p, cells)
+    b = np.ascontiguousarray(rhs.reshape(-1, p).T)  # (p, cells)
+    diag = np.array([g[j, j] for j in range(p)])
+    tol = MIN_BIN_RCOND * diag.max(axis=0)
+    ok = tol > 0
+    low = np.zeros_like(g)
+    for j in range(p):
+        d = g[j, j] - sum((low[j, k] ** 2 for k in range(j)), np.zeros_like(tol))
+        ok &= d > tol
+        low[j, j] = np.sqrt(np.where(ok, d, 1.0))
+        for i in range(j + 1, p):
+            dot = sum((low[i, k] * low[j, k] for k in range(j)), np.zeros_like(tol))
+            low[i, j] = (g[i, j] - dot) / low[j, j]
+    y = np.zeros_like(b)
+    for i in range(p):
+        y[i] = (b[i] - sum((low[i, k] * y[k] for k in range(i)), np.zeros_like(tol))) / low[i, i]
+    x = np.zeros_like(b)
+    for i in reversed(range(p)):
+        dot = sum((low[k, i] * x[k] for k in range(i + 1, p)), np.zeros_like(tol))
+        x[i] = (y[i] - dot) / low[i, i]
+    return np.where(ok[None, :], x, np.nan).T.reshape(shape)
+
+
 def _solve(gram: FloatArray, rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Least-squares coefficients of each cell and the diagonal of G⁻¹ (NaN where singular)."""
-    coef = np.full(rhs.shape, np.nan)
+    coef = _cholesky_solve(gram, rhs)
     diag = np.full(rhs.shape, np.nan)
-    ok = np.trace(gram, axis1=-2, axis2=-1) > 0
+    ok = np.isfinite(coef[..., 0])
     if ok.any():
-        eig = np.linalg.eigvalsh(gram[ok])
-        ok[ok] = eig[..., 0] > MIN_BIN_RCOND * eig[..., -1]
-    if ok.any():
-        inv = np.linalg.inv(gram[ok])
-        coef[ok] = np.einsum("...ij,...j->...i", inv, rhs[ok])
-        diag[ok] = np.diagonal(inv, axis1=-2, axis2=-1)
+        diag[ok] = np.diagonal(np.linalg.inv(gram[ok]), axis1=-2, axis2=-1)
     return coef, diag
 
 
@@ -112,12 +148,12 @@ def _fit(ne: _NormalEquations, n_planets: int) -> _Fit:
     dof = gram[:, n_planets, n_planets] - gram.shape[-1]
     resid = ne.xx.sum(0) - np.einsum("bj,bj->b", np.nan_to_num(coef), rhs)
     var = np.where(covered & (dof > 0), np.maximum(resid, 0.0) / np.maximum(dof, 1.0), 0.0)
-    halves = [_solve(ne.gram[p::2].sum(0), ne.rhs[p::2].sum(0))[0] for p in (0, 1)]
+    halves = [_cholesky_solve(ne.gram[p::2].sum(0), ne.rhs[p::2].sum(0)) for p in (0, 1)]
     both = np.isfinite(halves[0]) & np.isfinite(halves[1])
     half = np.where(both, 0.5 * (np.nan_to_num(halves[0]) - np.nan_to_num(halves[1])), 0.0)
     steps = np.zeros((0, *coef.shape))
     if ne.gram.shape[0] >= 2:
-        run = _solve(np.cumsum(ne.gram, 0), np.cumsum(ne.rhs, 0))[0]
+        run = _cholesky_solve(np.cumsum(ne.gram, 0), np.cumsum(ne.rhs, 0))
         ok = np.isfinite(run[1:]) & np.isfinite(run[:-1])
         steps = np.where(ok, np.nan_to_num(run[1:]) - np.nan_to_num(run[:-1]), 0.0)
     return _Fit(coef=coef, diag=diag, half_difference=half, steps=steps, residual_var=var)
@@ -206,7 +242,7 @@ def local_planet_averages(
     offsets = [_bin_offset(stage, q * m, alpha) for alpha in stage.planet_angles_rad]
     centres = pass_angles_rev(stage, sensor_angle_deg)
     regs = _regressors(grid, centres, width, st.window, rigid_orders)
-    ne = _normal_equations(x2d, np.mod(index + offsets[0], n_bins), regs, n_bins)
+    ne = _normal_equations(x2d, np.mod(index[0] + offsets[0], n_bins), regs, n_bins)
     fit = _fit(ne, stage.n_planets)
     return [
         _planet_summary(fit, n, off - offsets[0], stage.planet_teeth, sig.unit)

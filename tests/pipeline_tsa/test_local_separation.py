@@ -153,3 +153,20 @@ def test_bad_inputs() -> None:
     sun = AngleSignal(sig.samples, "sun", SPR, sig.times_s, 0.0)
     with pytest.raises(SignalError, match="carrier"):
         local_planet_averages(sun, BENCH_STAGE, SENSOR_DEG, SETTINGS)
+
+
+def test_start_rev_keeps_tooth_alignment() -> None:
+    """Noise-free, tooth-locked signal: revs 7–26 (start_rev=7) average like revs 0–19.
+
+    The model is exact for such a signal, so any well-covered span gives the same bins; a
+    start revolution ignored would shift them by 7·65 mod 24 = 23 teeth.
+    """
+    sig = _signal(planet=2, noise=0.0)
+    n = 20 * SPR
+    first = AngleSignal(sig.samples[:n], "carrier", SPR, sig.times_s[:n], 0.0)
+    span = slice(7 * SPR, 7 * SPR + n)
+    later = AngleSignal(sig.samples[span], "carrier", SPR, sig.times_s[span], 7.0)
+    a = local_planet_averages(first, BENCH_STAGE, SENSOR_DEG, SETTINGS)
+    b = local_planet_averages(later, BENCH_STAGE, SENSOR_DEG, SETTINGS)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_allclose(x.samples, y.samples, atol=1e-9)
