@@ -140,7 +140,7 @@ class _Fit:
     residual_var: FloatArray  # (bins,)
 
 
-def _fit(ne: _NormalEquations, n_planets: int) -> _Fit:
+def _fit(ne: _NormalEquations, n_planets: int, convergence: bool) -> _Fit:
     gram, rhs = ne.gram.sum(0), ne.rhs.sum(0)
     coef, diag = _solve(gram, rhs)
     covered = np.isfinite(coef[:, 0])
@@ -152,7 +152,7 @@ def _fit(ne: _NormalEquations, n_planets: int) -> _Fit:
     both = np.isfinite(halves[0]) & np.isfinite(halves[1])
     half = np.where(both, 0.5 * (np.nan_to_num(halves[0]) - np.nan_to_num(halves[1])), 0.0)
     steps = np.zeros((0, *coef.shape))
-    if ne.gram.shape[0] >= 2:
+    if convergence and ne.gram.shape[0] >= 2:
         run = _cholesky_solve(np.cumsum(ne.gram, 0), np.cumsum(ne.rhs, 0))
         ok = np.isfinite(run[1:]) & np.isfinite(run[:-1])
         steps = np.where(ok, np.nan_to_num(run[1:]) - np.nan_to_num(run[:-1]), 0.0)
@@ -191,6 +191,7 @@ def local_planet_averages(
     settings: SeparationSettings | None = None,
     *,
     rigid_orders: int = RIGID_RING_ORDERS,
+    convergence: bool = True,
 ) -> list[SyncAverage]:
     """Per-planet averages of the local transmission path, immune to rigid-body ring motion.
 
@@ -225,7 +226,8 @@ def local_planet_averages(
         :func:`~epicycle.pipeline.tsa.planet_averages`); ``n_averages`` = median of
         1/(G⁻¹)_nn (the fit's effective count); ``noise_rms`` from the fit residual;
         ``noise_samples`` = half the difference of the fits of even and odd revolutions;
-        ``convergence`` as each revolution is added; ill-conditioned bins interpolated.
+        ``convergence`` as each revolution is added (one fit per revolution: the costly
+        part; ``convergence=False`` leaves it empty); ill-conditioned bins interpolated.
     """
     st = settings or SeparationSettings()
     _check_carrier(sig, "local planet separation")
@@ -243,7 +245,7 @@ def local_planet_averages(
     centres = pass_angles_rev(stage, sensor_angle_deg)
     regs = _regressors(grid, centres, width, st.window, rigid_orders)
     ne = _normal_equations(x2d, np.mod(index[0] + offsets[0], n_bins), regs, n_bins)
-    fit = _fit(ne, stage.n_planets)
+    fit = _fit(ne, stage.n_planets, convergence)
     return [
         _planet_summary(fit, n, off - offsets[0], stage.planet_teeth, sig.unit)
         for n, off in enumerate(offsets)

@@ -170,3 +170,14 @@ def test_start_rev_keeps_tooth_alignment() -> None:
     b = local_planet_averages(later, BENCH_STAGE, SENSOR_DEG, SETTINGS)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_allclose(x.samples, y.samples, atol=1e-9)
+
+
+def test_without_convergence_the_averages_are_unchanged() -> None:
+    sig = _signal(planet=1, n_revs=12)
+    full = local_planet_averages(sig, BENCH_STAGE, SENSOR_DEG, SETTINGS)
+    quick = local_planet_averages(sig, BENCH_STAGE, SENSOR_DEG, SETTINGS, convergence=False)
+    for a, b in zip(full, quick, strict=True):
+        np.testing.assert_array_equal(a.samples, b.samples)
+        np.testing.assert_array_equal(a.noise_samples, b.noise_samples)
+        assert a.convergence.size == 11
+        assert b.convergence.size == 0
