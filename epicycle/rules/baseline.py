@@ -7,6 +7,13 @@ whose limits at the designed ``pfa_alert`` / ``pfa_alarm`` are reported with the
 for each component a fused health indicator (HI); detection rates when faulty data was given;
 and provenance.
 
+Limit intervals count *runs*, not windows: when the healthy table says which run (``case``) or
+recording each window came from, every tail is fitted with ``n_eff`` = the number of distinct
+runs in its bin, since windows of one run share its operating point and scatter
+(:mod:`epicycle.rules.thresholds`, effective sample size). Schema version 2 adds that ``n_eff``
+and the defect model of the faulty runs (``provenance.defect_model``); version-1 documents,
+which lack both, still load (their intervals count windows).
+
 Fused health indicator (Bechhoefer & Bernhard 2007, "A generalized process for optimal
 threshold setting in HUMS", IEEE Aerospace Conf.): each indicator of the component is mapped
 to a z-score through its transform and healthy mean/spread in the window's operating bin, the
@@ -70,7 +77,10 @@ from epicycle.rules.thresholds import (
 
 log = logging.getLogger(__name__)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Versions this module reads: version 1 lacks ``n_eff`` and ``provenance.defect_model`` (both
+#: optional), so it loads unchanged.
+READABLE_VERSIONS = (1, 2)
 #: Windows a bin needs before it gets its own model (else the pooled bin ``all`` is used).
 MIN_BIN_SAMPLES = 30
 #: Distinct runs/recordings a bin needs (when the table says which window came from which).
@@ -112,6 +122,7 @@ class TailDoc(_Doc):
     gpd_scale: float | None = None
     gpd_zeta: float | None = None
     sorted_tail: tuple[float, ...] = ()
+    n_eff: float | None = Field(default=None, gt=0)
 
     @classmethod
     def of(cls, tm: TailModel) -> TailDoc:
@@ -217,6 +228,34 @@ def _column(table: pd.DataFrame, name: str) -> NDArray[np.float64]:
     return pd.to_numeric(table[name], errors="coerce").to_numpy(dtype=np.float64)
 
 
+class DefectDoc(_Doc):
+    """One simulated defect: its physical sizes (when known) and the LPM stiffness drop used.
+
+    ``drop_fraction``/``extent_fraction`` are the :class:`~epicycle.models.defects.ToothDefect`
+    at ``load_nm``; ``drop_range`` spans the drops over the simulated load range (a physical
+    defect's drop depends on the load sharing).
+    """
+
+    fault: str
+    severity: float = Field(ge=0)
+    kind: str
+    drop_fraction: float = Field(ge=0, lt=1)
+    extent_fraction: float = Field(gt=0, le=1)
+    load_nm: float | None = None
+    drop_range: tuple[float, float] | None = None
+    peak_drop: float | None = None
+    physical: dict[str, float | str] = Field(default_factory=dict)
+
+
+class DefectModelDoc(_Doc):
+    """How the faulty Monte-Carlo runs got their tooth defects (provenance of PD)."""
+
+    model: Literal["physical", "default"]
+    reason: str
+    severity_scaling: str
+    defects: tuple[DefectDoc, ...] = ()
+
+
 class Provenance(_Doc):
     """Where a baseline came from."""
 
@@ -228,6 +267,7 @@ class Provenance(_Doc):
     runs: int = 0
     recordings: tuple[str, ...] = ()
     prior_strength: float | None = None
+    defect_model: DefectModelDoc | None = None
     notes: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -346,6 +386,7 @@ class Baseline(_Doc):
             out[name] = {
                 "component": doc.component,
                 "n": b.tail.n,
+                "n_eff": b.tail.n_eff if b.tail.n_eff is not None else b.tail.n,
                 "tail": b.tail.kind,
                 "alert": b.alert.model_dump(),
                 "alarm": b.alarm.model_dump(),
@@ -399,15 +440,24 @@ def _fit_indicator(
     kind: str,
     groups: NDArray[np.int_] | None = None,
 ) -> dict[str, BinDoc]:
-    bins = {ALL: _bin_doc(fit_tail(x, kind=kind), *pfas)}  # type: ignore[arg-type]
+    finite = np.isfinite(x)
+    tail = fit_tail(x, kind=kind, n_eff=_runs_in(groups, finite))  # type: ignore[arg-type]
+    bins = {ALL: _bin_doc(tail, *pfas)}
     for key in np.unique(keys):
-        rows = (keys == key) & np.isfinite(x)
+        rows = (keys == key) & finite
         xs = x[rows]
         # windows of one run are correlated: a bin needs enough *runs*, not just windows
-        enough_runs = groups is None or np.unique(groups[rows]).size >= MIN_BIN_GROUPS
+        runs = _runs_in(groups, rows)
+        enough_runs = runs is None or runs >= MIN_BIN_GROUPS
         if key != ALL and xs.size >= MIN_BIN_SAMPLES and enough_runs and np.std(xs) > 0:
-            bins[str(key)] = _bin_doc(fit_tail(xs, kind=kind), *pfas)  # type: ignore[arg-type]
+            tail = fit_tail(xs, kind=kind, n_eff=runs)  # type: ignore[arg-type]
+            bins[str(key)] = _bin_doc(tail, *pfas)
     return bins
+
+
+def _runs_in(groups: NDArray[np.int_] | None, rows: NDArray[np.bool_]) -> int | None:
+    """Distinct runs among ``rows`` (the effective sample size of their tail), if known."""
+    return None if groups is None else int(np.unique(groups[rows]).size)
 
 
 def health_groups(columns: Iterable[str], rules: RuleSet | None) -> dict[str, tuple[str, ...]]:
@@ -721,18 +771,19 @@ def baseline_from_dict(data: Mapping[str, Any], source: str = "") -> Baseline:
     """Validate a baseline document; errors name the dotted key."""
     where = f"{source}: " if source else ""
     version = data.get("schema_version") if isinstance(data, Mapping) else None
-    if version != SCHEMA_VERSION:
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
         raise ConfigError(
             "schema_version",
             f"{where}baseline schema_version {version!r} is not supported (this epicycle reads "
-            f"{SCHEMA_VERSION})",
+            f"{', '.join(map(str, READABLE_VERSIONS))})",
         )
     try:
         base = Baseline.model_validate(dict(data))
     except ValidationError as err:
         raise config_error(err, source) from err
     _check_consistency(base, where)
-    return base
+    # older versions are subsets of the current one: held (and saved again) as current
+    return base.model_copy(update={"schema_version": SCHEMA_VERSION})
 
 
 def _check_consistency(base: Baseline, where: str) -> None:

@@ -9,12 +9,19 @@ Measures, on cases the baseline never saw (new seeds, new operating points):
   over windows (Hanley & McNeil 1982);
 * the confusion matrix of the identified component (rule-based; and the learnt classifier when
   the baseline holds one) and the fraction of detected cases named correctly.
+
+Per-regime PD and false-alarm rates carry Clopper–Pearson intervals too: with a dozen cases per
+regime a PD of 0.9 is compatible with anything from ~0.6 to ~1. Faulty cases are simulated at
+the study's defect sizes (severity 1) with the defect model of :class:`DefectModel` (physical
+sizes through the tooth model when the config has ``[gearbox.geometry]``), recorded in the
+report's ``defects``.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -25,15 +32,19 @@ from epicycle.rules.baseline import Baseline
 from epicycle.rules.diagnosis import findings_of, judge_table
 from epicycle.rules.identify import LinearClassifier, identify, label_of
 from epicycle.rules.montecarlo import (
+    DefectModel,
     Extractor,
     MonteCarloSettings,
     Simulator,
+    load_range,
     plan_cases,
     run_cases,
     truth_labels,
 )
 from epicycle.rules.ruleset import RuleSet, load_rules
 from epicycle.rules.thresholds import exceedance_rate, proportion
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -61,6 +72,8 @@ class EvaluationReport:
     roc_auc: dict[str, float]
     designed: dict[str, float]
     detection_by_regime: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+    false_alarm_by_regime: dict[str, dict[str, float]] = field(default_factory=dict)
+    defects: dict[str, Any] = field(default_factory=dict)
     outcomes: tuple[CaseOutcome, ...] = field(default=(), repr=False)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -78,6 +91,8 @@ class EvaluationReport:
             "roc_auc": self.roc_auc,
             "designed": self.designed,
             "detection_by_regime": self.detection_by_regime,
+            "false_alarm_by_regime": self.false_alarm_by_regime,
+            "defects": self.defects,
         }
 
     def format(self) -> str:
@@ -91,18 +106,20 @@ class EvaluationReport:
             f"{t:<{width}}" + "".join(f"{v:>{width}}" for v in r)
             for t, r in zip(self.labels, self.confusion, strict=True)
         ]
+        rows += self._defect_rows()
         fa = self.case_false_alarm
         rows.append(
             f"case false alarms: {fa['value']:.3f} [{fa['low']:.3f}, {fa['high']:.3f}] "
             f"of {int(fa['n'])} healthy cases"
         )
+        rows += [f"  {reg}: {_rate(r)}" for reg, r in sorted(self.false_alarm_by_regime.items())]
         for comp, d in self.detection.items():
             rows.append(
                 f"PD {comp}: {d['value']:.3f} [{d['low']:.3f}, {d['high']:.3f}] of "
                 f"{int(d['n'])} cases; ROC-AUC {self.roc_auc.get(comp, float('nan')):.3f}"
             )
-            for regime, r in self.detection_by_regime.get(comp, {}).items():
-                rows.append(f"  {regime}: {r['value']:.3f} of {int(r['n'])}")
+            for regime, r in sorted(self.detection_by_regime.get(comp, {}).items()):
+                rows.append(f"  {regime}: {_rate(r)}")
         rows += [self._pfa_row(key, d) for key, d in self.window_pfa.items()]
         ident = self.identification
         rows.append(
@@ -113,6 +130,22 @@ class EvaluationReport:
             rows.append(f"classifier agrees with the rules in {ident['classifier_agreement']:.3f}")
         return "\n".join(rows)
 
+    def _defect_rows(self) -> list[str]:
+        if not self.defects:
+            return []
+        rows = [f"defect model: {self.defects['model']} ({self.defects['reason']})"]
+        for d in self.defects.get("defects", ()):
+            size = ", ".join(
+                f"{k} {v * 1e3:.3g} mm" if k.endswith("_m") else f"{k} {v}"
+                for k, v in d.get("physical", {}).items()
+                if k not in ("type", "gear")
+            )
+            rows.append(
+                f"  {d['fault']}@{d['severity']:g}: drop {d['drop_fraction']:.3f} over "
+                f"{d['extent_fraction']:.2f} of the contact" + (f" ({size})" if size else "")
+            )
+        return rows
+
     def _pfa_row(self, key: str, d: Mapping[str, float]) -> str:
         levels = [
             f"{lv} {d[lv]:.4f} [{d[lv + '_low']:.4f}, {d[lv + '_high']:.4f}] "
@@ -120,6 +153,10 @@ class EvaluationReport:
             for lv in ("alert", "alarm")
         ]
         return f"window PFA {key}: " + ", ".join(levels) + f", n={int(d['n'])}"
+
+
+def _rate(r: Mapping[str, float]) -> str:
+    return f"{r['value']:.3f} [{r['low']:.3f}, {r['high']:.3f}] of {int(r['n'])}"
 
 
 def _outcome(
@@ -210,15 +247,7 @@ def evaluate_tables(
         cases = [o for o in outcomes if o.truth == lab]
         detection[lab] = proportion(sum(o.verdict > 0 for o in cases), len(cases)).to_dict()
     pfa, auc = _window_stats(base, table, table["_truth"].tolist())
-    by_regime: dict[str, dict[str, dict[str, float]]] = {}
-    for o in outcomes:
-        by_regime.setdefault(o.truth, {}).setdefault(o.regime, {"hits": 0.0, "n": 0.0})
-        cell = by_regime[o.truth][o.regime]
-        cell["hits"] += float(o.verdict > 0)
-        cell["n"] += 1.0
-    for cells in by_regime.values():
-        for cell in cells.values():
-            cell["value"] = cell["hits"] / cell["n"]
+    by_regime = _by_regime(outcomes)
     return EvaluationReport(
         labels,
         _confusion([(o.truth, o.identified) for o in outcomes], labels),
@@ -230,8 +259,27 @@ def evaluate_tables(
         auc,
         {"pfa_alert": base.pfa_alert, "pfa_alarm": base.pfa_alarm},
         {k: v for k, v in by_regime.items() if k != "none"},
+        by_regime.get("none", {}),
+        {},
         tuple(outcomes),
     )
+
+
+def _by_regime(outcomes: Sequence[CaseOutcome]) -> dict[str, dict[str, dict[str, float]]]:
+    """Alarm rate (PD, or false alarms for ``none``) per true label and regime, with the
+    Clopper–Pearson interval and the ``hits`` count."""
+    cells: dict[str, dict[str, list[int]]] = {}
+    for o in outcomes:
+        cell = cells.setdefault(o.truth, {}).setdefault(o.regime, [0, 0])
+        cell[0] += int(o.verdict > 0)
+        cell[1] += 1
+    return {
+        truth: {
+            reg: {**proportion(hits, n).to_dict(), "hits": float(hits)}
+            for reg, (hits, n) in regs.items()
+        }
+        for truth, regs in cells.items()
+    }
 
 
 def evaluate(
@@ -245,12 +293,39 @@ def evaluate(
     simulate: Simulator | None = None,
     extract: Extractor | None = None,
 ) -> EvaluationReport:
-    """Simulate ``cases`` fresh healthy cases and as many per fault, then evaluate."""
+    """Simulate ``cases`` fresh healthy cases and as many per fault, then evaluate.
+
+    Faulty cases are at the largest of ``settings.severities`` (1: the study's defects) with
+    ``settings.defect_model`` (:class:`~epicycle.rules.montecarlo.DefectModel`).
+    """
     st = settings or MonteCarloSettings()
-    plan = plan_cases(
-        cfg, cases, seed=seed, faults=("none", *st.faults), severities=(max(st.severities),)
-    )
+    severity = max(st.severities)
+    defects = DefectModel.for_config(cfg, st.defect_model)
+    _check_defect_model(base, defects)
+    plan = plan_cases(cfg, cases, seed=seed, faults=("none", *st.faults), severities=(severity,))
     table = run_cases(
-        cfg, plan, duration_s=st.duration_s, fs_hz=st.fs_hz, simulate=simulate, extract=extract
+        cfg,
+        plan,
+        duration_s=st.duration_s,
+        fs_hz=st.fs_hz,
+        simulate=simulate,
+        extract=extract,
+        window_revs=st.window_revs,
+        defect_model=defects,
     )
-    return evaluate_tables(base, table, cfg, rules)
+    report = evaluate_tables(base, table, cfg, rules)
+    doc = defects.describe(cfg, st.faults, (severity,), load_range(cfg))
+    return replace(report, defects=doc.model_dump(mode="json"))
+
+
+def _check_defect_model(base: Baseline, defects: DefectModel) -> None:
+    # PD and the classifier of the baseline were learnt on its own defect model
+    used = base.provenance.defect_model
+    # baselines before schema version 2 do not record it: they used the default drops
+    trained = used.model if used is not None else "default"
+    if trained != defects.kind:
+        log.warning(
+            "baseline faulty runs used the %s defect model, this evaluation the %s one",
+            trained,
+            defects.kind,
+        )

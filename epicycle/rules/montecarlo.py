@@ -11,6 +11,18 @@ defect sizes and a range of severities give the detection rates and train the id
 classifier. Scatter over nuisance parameters is domain randomisation (Tobin et al. 2017): the
 limits and the classifier must hold for machines that are not exactly the model.
 
+Defect sizes (:class:`DefectModel`). When the config has ``[gearbox.geometry]``, faulty cases
+carry the study's defects in physical sizes (SPEC §3: planet spall 35 mm wide, 2 mm long along
+the profile, 2 mm deep on planet 1; sun root crack 5.7 mm at 70°; the ring spall, not in the
+study, takes the planet spall's sizes on a ring tooth), mapped to the LPM's stiffness drop by
+the potential-energy tooth model (:func:`epicycle.models.physical_defects.equivalent_drop`;
+Chaari, Fakhfakh & Haddar 2009) at each case's mesh force. ``severity`` scales every linear
+size of the defect (geometric similarity: crack length 5.7·s mm at the same inclination; spall
+width 35·s mm, capped at the face width, length and depth 2·s mm), so severity 1 is the
+study's defect and the drop follows the physics, not the severity. Without geometry the LPM's
+default drops are used (``epicycle.models.defects.DEFAULTS``, severity scaling the drop), and
+the baseline says so: ``provenance.defect_model`` records the model, the sizes and the drops.
+
 The simulator and the extractor are arguments (defaults imported lazily), so the runner is
 tested without the LPM and can drive any other model.
 """
@@ -22,15 +34,22 @@ import importlib
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
-from epicycle.errors import SignalError
-from epicycle.rules.baseline import Baseline, Bins, Provenance, build_baseline
+from epicycle.errors import ConfigError, SignalError
+from epicycle.rules.baseline import (
+    Baseline,
+    Bins,
+    DefectDoc,
+    DefectModelDoc,
+    Provenance,
+    build_baseline,
+)
 from epicycle.rules.identify import label_of, train_classifier
 from epicycle.rules.ruleset import RuleSet, load_rules
 from epicycle.rules.thresholds import runs_for_pfa
@@ -175,6 +194,171 @@ def scattered_config(cfg: GearboxConfig, case: Case) -> GearboxConfig:
     return cfg.model_copy(update=update)
 
 
+DefectModelKind = Literal["auto", "physical", "default"]
+#: Linear sizes a severity scales (fields of ``epicycle.models.crack_spall`` defects).
+SCALED_SIZES = ("length_m", "depth_m", "width_m", "fraction")
+SEVERITY_SCALING = {
+    "physical": "severity s scales every linear size of the study's defect: crack length "
+    "(inclination kept), spall width (capped at the face width), length and depth",
+    "default": "severity s scales the LPM's default stiffness drop (drop = s x default, "
+    "extent kept)",
+}
+
+
+def study_defects(fault: str) -> tuple[Any, ...]:
+    """The study's physical defects of a fault name (SPEC §3), severity 1.
+
+    The one table of them, ``epicycle.models.nonlinear.FAULTS`` (the ring spall, not in the
+    study, has the planet spall's sizes on a ring tooth).
+
+    Raises
+    ------
+    ConfigError
+        For a fault name without physical defects.
+    """
+    table = importlib.import_module("epicycle.models.nonlinear").FAULTS
+    if fault not in table:
+        raise ConfigError("fault", f"no study defect for {fault!r}; use {sorted(table)}")
+    return tuple(table[fault])
+
+
+def scaled_defect(defect: Any, severity: float, face_width_m: float) -> Any:
+    """``defect`` with its linear sizes × ``severity`` (width ≤ face width, fraction ≤ 1)."""
+    update = {
+        name: float(getattr(defect, name)) * severity
+        for name in SCALED_SIZES
+        if hasattr(defect, name)
+    }
+    if "width_m" in update:
+        update["width_m"] = min(update["width_m"], face_width_m)
+    if "fraction" in update:
+        update["fraction"] = min(update["fraction"], 1.0)
+    return replace(defect, **update)
+
+
+def defect_sizes(defect: Any) -> dict[str, float | str]:
+    """JSON-able sizes of a physical defect (``type``, ``gear``, lengths in m, angles in °)."""
+    fields = {k: v for k, v in asdict(defect).items() if v is not None}
+    return {"type": type(defect).__name__, **fields}
+
+
+@dataclass(frozen=True)
+class DefectModel:
+    """Where the faulty cases' tooth defects come from (module docstring).
+
+    ``physical``: the study's sizes through the tooth-stiffness model, at a mesh force of
+    ``force_per_nm`` N per N·m of load; ``default``: ``simulate()``'s own default drops.
+    """
+
+    kind: Literal["physical", "default"]
+    reason: str
+    face_width_m: float = 0.0
+    force_per_nm: float = 0.0
+
+    @classmethod
+    def for_config(cls, cfg: GearboxConfig, requested: DefectModelKind = "auto") -> DefectModel:
+        """``physical`` when the config has ``[gearbox.geometry]`` (``auto``), else default.
+
+        Raises
+        ------
+        ConfigError
+            ``physical`` requested without ``[gearbox.geometry]``.
+        """
+        geo = cfg.gearbox.geometry if cfg.gearbox is not None else None
+        if requested == "default" or (geo is None and requested == "auto"):
+            why = "requested" if requested == "default" else "no [gearbox.geometry] in the config"
+            return cls("default", f"LPM default stiffness drops ({why})")
+        if geo is None:
+            raise ConfigError("gearbox.geometry", "physical defect sizes need the tooth geometry")
+        params = importlib.import_module("epicycle.models.params").model_params(cfg)
+        force = importlib.import_module("epicycle.models.assembly").mesh_force_per_nm(params)
+        reason = "study defect sizes through the tooth-stiffness model ([gearbox.geometry])"
+        return cls("physical", reason, geo.face_width_m, float(force))
+
+    def equivalent(self, cfg: GearboxConfig, defect: Any, load_nm: float, planet: int = 1) -> Any:
+        """``EquivalentDrop`` of a physical defect at ``load_nm`` (``planet``: 1-based)."""
+        eq = importlib.import_module("epicycle.models.physical_defects").equivalent_drop
+        load_n = max(abs(load_nm) * self.force_per_nm, 1.0)
+        return eq(defect, cfg, load_n=load_n, planet=planet - 1)
+
+    def scaled(self, fault: str, severity: float) -> tuple[Any, ...]:
+        """The study's defects of ``fault`` at ``severity`` (physical sizes)."""
+        return tuple(scaled_defect(d, severity, self.face_width_m) for d in study_defects(fault))
+
+    def defects(self, cfg: GearboxConfig, case: Case) -> tuple[Any, ...] | None:
+        """Explicit ``ToothDefect`` s of ``case`` (``None``: let ``simulate()`` choose)."""
+        if self.kind == "default":
+            return None
+        if case.fault == "none" or case.severity == 0:
+            return ()
+        planet = FAULT_COMPONENT.get(case.fault, ("", None))[1] or 1
+        return tuple(
+            self.equivalent(cfg, d, case.load_nm, planet).defect
+            for d in self.scaled(case.fault, case.severity)
+        )
+
+    def describe(
+        self,
+        cfg: GearboxConfig,
+        faults: Sequence[str],
+        severities: Sequence[float],
+        loads_nm: tuple[float, float],
+    ) -> DefectModelDoc:
+        """Provenance: sizes and drops of every (fault, severity), at the mid load."""
+        docs = [
+            doc
+            for fault in faults
+            if fault != "none"
+            for sev in severities
+            for doc in self._docs(cfg, fault, float(sev), loads_nm)
+        ]
+        return DefectModelDoc(
+            model=self.kind,
+            reason=self.reason,
+            severity_scaling=SEVERITY_SCALING[self.kind],
+            defects=tuple(docs),
+        )
+
+    def _docs(
+        self, cfg: GearboxConfig, fault: str, sev: float, loads: tuple[float, float]
+    ) -> list[DefectDoc]:
+        if self.kind == "default":
+            defects_for = importlib.import_module("epicycle.models.defects").defects_for
+            return [
+                DefectDoc(
+                    fault=fault,
+                    severity=sev,
+                    kind=d.kind,
+                    drop_fraction=d.drop_fraction,
+                    extent_fraction=d.extent_fraction,
+                )
+                for d in defects_for(fault, sev)
+            ]
+        mid = 0.5 * (loads[0] + loads[1])
+        return [
+            self._physical_doc(cfg, fault, sev, d, (loads[0], mid, loads[1]))
+            for d in self.scaled(fault, sev)
+        ]
+
+    def _physical_doc(
+        self, cfg: GearboxConfig, fault: str, sev: float, defect: Any, loads: tuple[float, ...]
+    ) -> DefectDoc:
+        eqs = [self.equivalent(cfg, defect, load) for load in loads]
+        drops = [e.defect.drop_fraction for e in eqs]
+        ref = eqs[1]
+        return DefectDoc(
+            fault=fault,
+            severity=sev,
+            kind=ref.defect.kind,
+            drop_fraction=ref.defect.drop_fraction,
+            extent_fraction=ref.defect.extent_fraction,
+            load_nm=loads[1],
+            drop_range=(min(drops), max(drops)),
+            peak_drop=ref.peak_drop,
+            physical=defect_sizes(defect),
+        )
+
+
 def _default_simulator() -> Simulator:
     # looked up at run time: the LPM is optional for everything else in this module
     fn: Simulator = getattr(importlib.import_module("epicycle.models"), "simulate")  # noqa: B009
@@ -194,9 +378,16 @@ def simulate_case(
     duration_s: float,
     fs_hz: float,
     simulate: Simulator | None = None,
+    defect_model: DefectModel | None = None,
 ) -> Recording:
-    """Simulate one case (BRIEF ``simulate`` signature) and apply the sensor-gain error."""
+    """Simulate one case (BRIEF ``simulate`` signature) and apply the sensor-gain error.
+
+    With a ``physical`` ``defect_model`` the case's tooth defects are passed to the simulator
+    as ``defects=`` (``epicycle.models.simulate``'s explicit-defect argument).
+    """
     sim = simulate or _default_simulator()
+    explicit = defect_model.defects(cfg, case) if defect_model is not None else None
+    extra: dict[str, Any] = {} if explicit is None else {"defects": explicit}
     rec = sim(
         scattered_config(cfg, case),
         regime=case.regime,
@@ -211,6 +402,7 @@ def simulate_case(
         seed=case.seed,
         noise_snr_db=case.snr_db,
         tacho_joint_error_rev=case.tacho_joint_error_rev,
+        **extra,
     )
     scaled = [ch.with_samples(ch.samples * case.gain) for ch in rec.by_quantity("acceleration")]
     return rec.with_channels(scaled)
@@ -251,18 +443,22 @@ def run_cases(
     simulate: Simulator | None = None,
     extract: Extractor | None = None,
     window_revs: int | None = 4,
+    defect_model: DefectModel | None = None,
 ) -> pd.DataFrame:
     """Indicator rows of every case, with ``case``, ``seed``, ``fault``, ``severity`` and the
     true ``component_true`` / ``planet_true`` columns.
 
-    ``extract`` defaults to the pipeline's ``indicators(rec, cfg, window_revs=window_revs)``.
+    ``extract`` defaults to the pipeline's ``indicators(rec, cfg, window_revs=window_revs)``;
+    ``defect_model`` (default: ``simulate()``'s own drops) gives the faulty cases' defects.
     """
     ext = extract or _default_extractor(window_revs)
     tables = []
     skipped = 0
     for case in cases:
         length = case_duration_s(cfg, case, duration_s, window_revs)
-        rec = simulate_case(cfg, case, duration_s=length, fs_hz=fs_hz, simulate=simulate)
+        rec = simulate_case(
+            cfg, case, duration_s=length, fs_hz=fs_hz, simulate=simulate, defect_model=defect_model
+        )
         comp, planet = FAULT_COMPONENT.get(case.fault, ("unknown", None))
         try:
             raw = ext(rec, cfg)
@@ -333,6 +529,7 @@ class MonteCarloSettings:
     normalise: bool = False
     pfa_alert: float = 1e-2
     pfa_alarm: float = 1e-3
+    defect_model: DefectModelKind = "auto"
 
 
 def monte_carlo_baseline(
@@ -346,6 +543,7 @@ def monte_carlo_baseline(
     """LPM baseline: healthy Monte-Carlo → limits; faulty runs → PD and the classifier."""
     st = settings or MonteCarloSettings()
     rules = rules or load_rules()
+    defects = DefectModel.for_config(cfg, st.defect_model)
     run = functools.partial(
         run_cases,
         cfg,
@@ -354,6 +552,7 @@ def monte_carlo_baseline(
         simulate=simulate,
         extract=extract,
         window_revs=st.window_revs,
+        defect_model=defects,
     )
     healthy = run(plan_cases(cfg, st.runs, seed=st.seed))
     faulty = run(
@@ -368,6 +567,7 @@ def monte_carlo_baseline(
         kind="lpm",
         seeds=(st.seed, st.seed + 1),
         runs=st.runs,
+        defect_model=defects.describe(cfg, st.faults, st.severities, load_range(cfg)),
         notes={
             "windows": len(healthy),
             "faulty_windows": len(faulty),
@@ -395,6 +595,12 @@ def monte_carlo_baseline(
     both = pd.concat([healthy, faulty], ignore_index=True)
     clf = train_classifier(both, truth_labels(both), list(base.indicators))
     return base.model_copy(update={"classifier": clf.to_dict()})
+
+
+def load_range(cfg: GearboxConfig) -> tuple[float, float]:
+    """Load range (N·m) the cases draw from (:func:`plan_cases`)."""
+    _, _, lo, hi = _envelope(cfg)
+    return lo, hi
 
 
 def _version() -> str:

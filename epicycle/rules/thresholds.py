@@ -20,6 +20,20 @@ Bechhoefer & Bernhard 2007, Dempsey et al. 2008):
 ``empirical``
     The sample quantile; only for ``pfa`` well inside the sample.
 
+Effective sample size of the limit intervals. Windows cut from one simulated run (or one
+recording) share its operating point and parameter scatter, so they are not independent draws:
+the information behind a tail is closer to the number of runs than to the number of windows
+(Kish 1965, *Survey Sampling*, design effect deff = n/n_eff). A tail model fitted with
+``n_eff`` (the run count, :func:`fit_tail`) reports its limit intervals for ``n_eff``
+independent samples: the ``normal`` model's NIG belief is rescaled to ``n_eff``
+pseudo-observations (same mean and spread, less information), the bootstrap (``gpd``) and
+order-statistic (``empirical``) half-widths are inflated by √deff, the usual variance inflation
+of clustered samples (Kish 1965 §8.2), in the transformed units so that an interval keeps to
+the indicator's support. The limits themselves are unchanged; only how uncertain they are is
+stated honestly. On 20 runs × 20 windows with 90 % of the variance between runs, the 90 %
+interval of the 1e-2 limit covers the true quantile in 94 % of trials with ``n_eff`` = runs
+and in 28 % when the windows are counted (``tests/rules/test_thresholds.py``).
+
 Indicators are one-sided (large = bad). Two-sided deviations are covered by the fused health
 indicator (``baseline.py``), whose large values mean "far from healthy" in any direction.
 """
@@ -205,6 +219,18 @@ class NormalInverseGamma:
         alpha = strength / 2.0
         return cls(float(mean), float(strength), alpha, alpha * float(std) ** 2)
 
+    def with_information(self, fraction: float) -> NormalInverseGamma:
+        """The same mean and spread backed by ``fraction`` of the information.
+
+        κ, α and β scale together (β/α, the variance estimate, is kept): a belief from n
+        windows of which only n_eff are independent is the belief of ``fraction = n_eff/n``.
+        """
+        if not 0.0 < fraction <= 1.0:
+            raise ValueError(f"information fraction must lie in (0, 1], got {fraction}")
+        return NormalInverseGamma(
+            self.mu, self.kappa * fraction, self.alpha * fraction, self.beta * fraction
+        )
+
     def update(self, y: ArrayLike) -> NormalInverseGamma:
         """Conjugate update with new transformed observations (Murphy 2007, eqs. 85-89)."""
         v = _finite(y, "transformed samples")
@@ -267,6 +293,12 @@ class TailModel:
     gpd_scale: float | None = None
     gpd_zeta: float | None = None
     sorted_tail: tuple[float, ...] = ()
+    n_eff: float | None = None
+
+    @property
+    def effective_n(self) -> float:
+        """Independent samples behind the fit (``n_eff``, else ``n``), at most ``n``."""
+        return float(self.n) if self.n_eff is None else float(min(max(self.n_eff, 2.0), self.n))
 
     def threshold(self, pfa: float) -> float:
         """Limit with designed exceedance probability ``pfa`` under H0 (original units)."""
@@ -289,14 +321,18 @@ class TailModel:
         return np.where(np.isnan(y) & ~np.isnan(v), 1.0, out)
 
     def threshold_interval(self, pfa: float, level: float = 0.9) -> tuple[float, float]:
-        """Confidence/credible interval of the limit at ``pfa`` (original units)."""
+        """Confidence/credible interval of the limit at ``pfa`` (original units), for
+        :attr:`effective_n` independent samples (module docstring)."""
+        fraction = self.effective_n / self.n
         if self.kind == "normal":
-            lo, hi = self.nig.quantile_interval(pfa, level)
+            lo, hi = self.nig.with_information(fraction).quantile_interval(pfa, level)
             vals = self.transform.inverse(np.array([lo, hi]))
             return float(vals[0]), float(vals[1])
         if self.kind == "gpd" and self.gpd_zeta is not None and pfa < self.gpd_zeta:
-            return _gpd_bootstrap_interval(self, pfa, level)
-        return _order_statistic_interval(self, pfa, level)
+            lo, hi = _gpd_bootstrap_interval(self, pfa, level)
+        else:
+            lo, hi = _order_statistic_interval(self, pfa, level)
+        return _inflate(self.transform, self.threshold(pfa), (lo, hi), fraction)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able parameters."""
@@ -312,6 +348,31 @@ class TailModel:
         d["nig"] = NormalInverseGamma(**d["nig"])
         d["sorted_tail"] = tuple(float(v) for v in d.get("sorted_tail", ()))
         return cls(**d)
+
+
+def _inflate(
+    tr: Transform, value: float, interval: tuple[float, float], fraction: float
+) -> tuple[float, float]:
+    """``interval`` about ``value`` with its half-widths widened by √deff = 1/√``fraction``.
+
+    Widened in the transformed units, where the indicator is near-normal, so that the interval
+    keeps to the indicator's support (a Box–Cox indicator stays ≥ 0).
+    """
+    if fraction >= 1.0:
+        return interval
+    k = 1.0 / math.sqrt(fraction)
+    raw = np.array([interval[0], value, interval[1]])
+    y = tr.forward(raw)
+    inside = bool(np.all(np.isfinite(y)))
+    if not inside:  # outside the transform's domain: widen in original units
+        y = raw
+    wide = np.array([y[1] - k * max(y[1] - y[0], 0.0), y[1] + k * max(y[2] - y[1], 0.0)])
+    if not inside:
+        return float(wide[0]), float(wide[1])
+    if tr.kind == "box-cox" and tr.lmbda > 0:
+        wide[0] = max(wide[0], -1.0 / tr.lmbda)  # y = −1/λ is x = 0, the end of the support
+    x = tr.inverse(wide)
+    return float(x[0]), float(x[1])
 
 
 def _check_pfa(pfa: float) -> None:
@@ -423,6 +484,7 @@ def fit_tail(
     kind: TailKind | Literal["auto"] = "auto",
     transform: TransformKind | Literal["auto"] = "auto",
     tail_fraction: float = 0.1,
+    n_eff: float | None = None,
 ) -> TailModel:
     """Fit a tail model to healthy samples of one indicator.
 
@@ -437,8 +499,15 @@ def fit_tail(
         Normalising transform of the ``normal`` model.
     tail_fraction : float
         Fraction of samples above the GPD threshold ``u``.
+    n_eff : float, optional
+        Independent samples behind ``samples`` (e.g. the number of runs the windows came
+        from); sets how wide the limit intervals are (module docstring). Default: all.
     """
     x = np.sort(_finite(samples))
+    if n_eff is not None:
+        if not n_eff > 0:
+            raise ValueError(f"n_eff must be positive, got {n_eff}")
+        n_eff = float(min(n_eff, x.size))
     tr = fit_transform(x, transform)
     nig = NormalInverseGamma.from_samples(tr.forward(x))
     n_exc = int(x.size * tail_fraction)
@@ -446,13 +515,17 @@ def fit_tail(
         kind = "gpd" if x.size >= GPD_MIN_SAMPLES and n_exc >= GPD_MIN_EXCEEDANCES else "normal"
         if kind == "gpd":
             try:
-                return fit_tail(x, kind="gpd", transform=transform, tail_fraction=tail_fraction)
+                return fit_tail(
+                    x, kind="gpd", transform=transform, tail_fraction=tail_fraction, n_eff=n_eff
+                )
             except ValueError:
                 kind = "normal"
     if kind == "normal":
-        return TailModel("normal", int(x.size), tr, nig)
+        return TailModel("normal", int(x.size), tr, nig, n_eff=n_eff)
     if kind == "empirical":
-        return TailModel("empirical", int(x.size), tr, nig, sorted_tail=tuple(x.tolist()))
+        return TailModel(
+            "empirical", int(x.size), tr, nig, sorted_tail=tuple(x.tolist()), n_eff=n_eff
+        )
     u = float(np.quantile(x, 1.0 - tail_fraction))
     exc = x[x > u] - u
     # ties at the top (quantised or saturated indicators) can leave few strict exceedances
@@ -462,7 +535,7 @@ def fit_tail(
         )
     xi, sigma = gpd_fit(exc)
     return TailModel(
-        "gpd", int(x.size), tr, nig, u, float(xi), float(sigma), exc.size / x.size, tuple(x)
+        "gpd", int(x.size), tr, nig, u, float(xi), float(sigma), exc.size / x.size, tuple(x), n_eff
     )
 
 

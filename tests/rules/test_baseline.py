@@ -295,3 +295,59 @@ def test_held_out_pfa_exposes_too_few_runs() -> None:
         for s in range(6)
     ]
     assert np.mean(rates) > 5e-2
+
+
+def test_limit_intervals_count_runs_not_windows(tmp_path: Path) -> None:
+    # the same 400 windows, once as 8 runs of 50, once as 400 single-window runs: the limits
+    # agree, the 8-run baseline says they are ~√50 times less certain
+    x = np.random.default_rng(11).normal(0.0, 1.0, 400)
+    few = build_baseline(pd.DataFrame({"ring_fault_db": x, "case": np.repeat(np.arange(8), 50)}))
+    many = build_baseline(pd.DataFrame({"ring_fault_db": x, "case": np.arange(400)}))
+    few.save(tmp_path / "few.json")
+    s_few = load_baseline(tmp_path / "few.json").summary()["ring_fault_db"]
+    s_many = many.summary()["ring_fault_db"]
+    assert (s_few["n"], s_few["n_eff"]) == (400, 8)
+    assert (s_many["n"], s_many["n_eff"]) == (400, 400)
+    for level in ("alert", "alarm"):
+        f, m = s_few[level], s_many[level]
+        assert f["value"] == pytest.approx(m["value"], rel=1e-12)
+        assert f["high"] - f["low"] > 4 * (m["high"] - m["low"])
+        assert f["low"] <= f["value"] <= f["high"]
+
+
+def test_few_correlated_runs_widen_intervals_in_every_bin() -> None:
+    rng = np.random.default_rng(12)
+    bins = Bins(rpm_edges=(0.0, 750.0, 1500.0))
+
+    def runs(n_runs: int, per_run: int) -> pd.DataFrame:
+        t = _runs(rng, n_runs, per_run, between=2.0)
+        return t.assign(rpm_mean=np.repeat(rng.uniform(0, 1500, n_runs), per_run))
+
+    few, many = build_baseline(runs(80, 10), bins=bins), build_baseline(runs(800, 1), bins=bins)
+    for key in ("all", "s0_l0"):
+        tf, tm = few.tail("ring_fault_db", key), many.tail("ring_fault_db", key)
+        assert tf.n_eff is not None
+        assert tm.n_eff is not None
+        assert tf.n_eff < 0.15 * tf.n  # one tenth of the windows are independent
+        assert tm.n_eff == tm.n
+        w_few = np.diff(tf.threshold_interval(1e-2))[0]
+        w_many = np.diff(tm.threshold_interval(1e-2))[0]
+        assert w_few > 2 * w_many
+
+
+def test_version_1_documents_still_load(base: Baseline) -> None:
+    doc = _doc(base)
+    doc["schema_version"] = 1
+    doc["provenance"].pop("defect_model", None)
+    for ind in doc["indicators"].values():
+        for b in ind["bins"].values():
+            b["tail"].pop("n_eff", None)
+    old = baseline_from_dict(doc)
+    assert old.schema_version == 2  # held as the current version, a superset of version 1
+    fresh = _table(np.random.default_rng(13), 20)
+    np.testing.assert_array_equal(
+        old.health_indicator(fresh, "sun"), base.health_indicator(fresh, "sun")
+    )
+    doc["schema_version"] = True  # JSON true is not version 1
+    with pytest.raises(ConfigError, match="schema_version"):
+        baseline_from_dict(doc)

@@ -208,3 +208,74 @@ def test_small_sample_alarm_limit_is_not_the_sample_maximum() -> None:
     assert limit > x.max()
     # errs on the quiet side, within a factor 20 of the design (true N(0,1) tail)
     assert 5e-5 < stats.norm.sf(limit) < 1.5e-3
+
+
+def _clustered(rng: np.random.Generator, runs: int, per_run: int, icc: float) -> np.ndarray:
+    """N(0, 1) marginal whose share ``icc`` of the variance is shared within a run."""
+    offsets = rng.normal(0.0, math.sqrt(icc), runs)
+    within = rng.normal(0.0, math.sqrt(1.0 - icc), (runs, per_run))
+    return np.asarray((offsets[:, None] + within).ravel())
+
+
+def test_run_count_as_effective_n_restores_interval_coverage() -> None:
+    # 20 runs × 20 windows, 90 % of the variance between runs: Kish's n_eff = 400/18.1 ≈ 22,
+    # so intervals counting 400 windows are far too narrow to cover the true 1e-2 quantile
+    rng = np.random.default_rng(20)
+    true = stats.norm.isf(1e-2)
+    covered = {"runs": 0, "windows": 0}
+    trials = 150
+    for _ in range(trials):
+        x = _clustered(rng, 20, 20, 0.9)
+        for key, n_eff in (("runs", 20.0), ("windows", None)):
+            lo, hi = fit_tail(x, kind="normal", transform="none", n_eff=n_eff).threshold_interval(
+                1e-2
+            )
+            covered[key] += int(lo <= true <= hi)
+    assert covered["runs"] / trials > 0.8  # 90 % interval
+    assert covered["windows"] / trials < 0.5
+
+
+@pytest.mark.parametrize("kind", ["normal", "gpd", "empirical"])
+def test_effective_n_widens_intervals_not_limits(kind: str) -> None:
+    x = np.random.default_rng(21).normal(0.0, 1.0, 2000)
+    all_n = fit_tail(x, kind=kind)  # type: ignore[arg-type]
+    runs = fit_tail(x, kind=kind, n_eff=20)  # type: ignore[arg-type]
+    assert runs.n_eff == 20
+    assert runs.effective_n == 20
+    assert all_n.effective_n == 2000
+    pfa = 1e-2
+    assert runs.threshold(pfa) == all_n.threshold(pfa)
+    w_all, w_runs = (np.diff(t.threshold_interval(pfa))[0] for t in (all_n, runs))
+    # interval widths scale as 1/√n: √(2000/20) = 10 (NIG rescaling: approximately)
+    assert w_runs / w_all == pytest.approx(10.0, rel=0.25)
+    lo, hi = runs.threshold_interval(pfa)
+    assert lo < runs.threshold(pfa) < hi
+    again = TailModel.from_dict(runs.to_dict())
+    assert again.threshold_interval(pfa) == runs.threshold_interval(pfa)
+
+
+def test_nig_information_fraction_keeps_mean_and_spread() -> None:
+    nig = NormalInverseGamma.from_samples(np.random.default_rng(22).normal(2.0, 3.0, 500))
+    part = nig.with_information(0.1)
+    assert part.mu == nig.mu
+    assert part.std == pytest.approx(nig.std, rel=1e-12)
+    assert part.kappa == pytest.approx(50.0)
+    assert part.dof == pytest.approx(0.1 * nig.dof)
+    with pytest.raises(ValueError, match="fraction"):
+        nig.with_information(0.0)
+    with pytest.raises(ValueError, match="n_eff"):
+        fit_tail([1.0, 2.0, 3.0], n_eff=0.0)
+
+
+@pytest.mark.parametrize("kind", ["gpd", "empirical"])
+def test_widened_intervals_keep_to_the_support(kind: str) -> None:
+    # a kurtosis-like positive indicator: a symmetric widening would cross zero
+    x = np.random.default_rng(23).lognormal(0.0, 1.0, 600)
+    tm = fit_tail(x, kind=kind, n_eff=4)  # type: ignore[arg-type]
+    assert tm.transform.kind == "box-cox"
+    lo, hi = tm.threshold_interval(1e-2)
+    assert 0.0 <= lo < tm.threshold(1e-2) < hi
+    wide = fit_tail(x, kind=kind)  # type: ignore[arg-type]
+    w_lo, w_hi = wide.threshold_interval(1e-2)
+    assert lo <= w_lo
+    assert hi > w_hi
