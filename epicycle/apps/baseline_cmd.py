@@ -27,7 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=int, default=80, help="healthy Monte-Carlo runs")
     p.add_argument("--faulty-runs", type=int, default=10, help="runs per fault and severity")
     p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
-    p.add_argument("--duration-s", type=float, default=4.0, help="simulated seconds per run")
+    p.add_argument(
+        "--duration-s",
+        type=float,
+        default=8.0,
+        help="simulated seconds per run (lengthened, up to 4×, to hold 3 windows)",
+    )
     p.add_argument("--fs-hz", type=float, default=20480.0, help="simulated sample rate, Hz")
     p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
     p.add_argument(
@@ -42,12 +47,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--prior-strength", type=float, default=30.0, help="windows the prior is worth (ν0)"
     )
     p.add_argument(
-        "--window-revs", type=int, default=4, help="indicator window, carrier revolutions"
+        "--window-revs",
+        type=int,
+        default=None,
+        help="indicator window, carrier revolutions (default: whole planet hunting periods, ≥ 16)",
     )
     p.add_argument(
         "--normalise",
         action="store_true",
         help="regress indicators on speed/load before setting limits",
+    )
+    p.add_argument(
+        "--defect-model",
+        choices=("auto", "physical", "default"),
+        default="auto",
+        help="faulty runs: the study's defect sizes through the tooth model "
+        "(auto: when [gearbox.geometry] exists) or the LPM's default stiffness drops",
     )
     p.add_argument("--json", action="store_true", help="print the limits summary as JSON")
     p.set_defaults(func=run)
@@ -60,6 +75,7 @@ def _read_all(paths: list[str], cfg: GearboxConfig) -> list[Any]:
 
 
 def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
+    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     if args.runs < 3:
@@ -70,6 +86,8 @@ def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
         seed=args.seed,
         duration_s=args.duration_s,
         fs_hz=args.fs_hz,
+        window_revs=args.window_revs or default_window_revs(cfg),
+        defect_model=args.defect_model,
         pfa_alert=rules.pfa_alert,
         pfa_alarm=rules.pfa_alarm,
     )
@@ -112,6 +130,9 @@ def run(args: argparse.Namespace) -> int:
         f"baseline → {args.out} ({base.provenance.kind}, pfa alert {base.pfa_alert:g}, "
         f"alarm {base.pfa_alarm:g})"
     )
+    dm = base.provenance.defect_model
+    if dm is not None:
+        print(f"  faulty runs: {dm.model} defects ({dm.reason})")
     for name, row in summary.items():
         if name.startswith("hi:"):
             print(
@@ -123,8 +144,8 @@ def run(args: argparse.Namespace) -> int:
             cv = row.get("held_out_pfa")
             held = f"  held-out PFA {cv['alert']:.3g}/{cv['alarm']:.3g}" if cv else ""
             print(
-                f"  {name:<28} n={row['n']:<6} alert {a['value']:.4g} [{a['low']:.4g}, "
-                f"{a['high']:.4g}] alarm {m['value']:.4g} [{m['low']:.4g}, {m['high']:.4g}]"
-                f"{held}"
+                f"  {name:<28} n={row['n']:<6} runs={row.get('n_eff', row['n']):<5g} "
+                f"alert {a['value']:.4g} [{a['low']:.4g}, {a['high']:.4g}] "
+                f"alarm {m['value']:.4g} [{m['low']:.4g}, {m['high']:.4g}]{held}"
             )
     return 0

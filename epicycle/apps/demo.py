@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``demo`` subcommand."""
     p = sub.add_parser("demo", help="simulate a fleet, build the baseline, diagnose, report")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
-    p.add_argument("--duration", type=float, default=6.0, help="seconds per recording")
+    p.add_argument("--duration", type=float, default=20.0, help="seconds per recording")
     p.add_argument("--baseline-runs", type=int, default=80, help="healthy Monte-Carlo runs")
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--seed", type=int, default=2026, help="seed of the fleet's noise")
@@ -91,13 +91,17 @@ def simulate_fleet(cfg: GearboxConfig, folder: Path, duration_s: float, seed: in
 
 def build_baseline(cfg_path: Path, out: Path, runs: int) -> Path:
     """The LPM baseline of the demo, built once and kept in ``out``."""
+    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     path = out / "baseline.json"
     if path.is_file():
         return path
     cfg = load_config(cfg_path)
-    base = monte_carlo_baseline(cfg, MonteCarloSettings(runs=runs, faulty_runs=3, seed=1))
+    st = MonteCarloSettings(
+        runs=runs, faulty_runs=3, seed=1, duration_s=8.0, window_revs=default_window_revs(cfg)
+    )
+    base = monte_carlo_baseline(cfg, st)
     base.save(path)
     return path
 

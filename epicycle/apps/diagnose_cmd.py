@@ -230,6 +230,7 @@ def _cached_baseline(
     if path.is_file():
         log.info("using cached LPM baseline %s", path)
         return str(path)
+    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     log.warning(
@@ -237,7 +238,10 @@ def _cached_baseline(
         args.baseline_runs,
         path,
     )
-    base = monte_carlo_baseline(full, MonteCarloSettings(runs=args.baseline_runs))
+    st = MonteCarloSettings(
+        runs=args.baseline_runs, duration_s=8.0, window_revs=default_window_revs(full)
+    )
+    base = monte_carlo_baseline(full, st)
     path.parent.mkdir(parents=True, exist_ok=True)
     base.save(path)
     return str(path)

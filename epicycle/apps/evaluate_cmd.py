@@ -16,21 +16,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", required=True, help="baseline JSON")
     p.add_argument("--cases", type=int, default=20, help="cases per class (healthy, each fault)")
     p.add_argument("--seed", type=int, default=1000, help="seed of the fresh cases")
-    p.add_argument("--duration-s", type=float, default=4.0, help="simulated seconds per case")
+    p.add_argument(
+        "--duration-s",
+        type=float,
+        default=8.0,
+        help="simulated seconds per case (lengthened, up to 4×, to hold 3 windows)",
+    )
     p.add_argument("--fs-hz", type=float, default=20480.0, help="simulated sample rate, Hz")
     p.add_argument(
         "--window-revs",
         type=int,
-        default=4,
-        help="indicator window, carrier revolutions (as for the baseline)",
+        default=None,
+        help="indicator window, carrier revolutions (default: the baseline's)",
     )
     p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
+    p.add_argument(
+        "--defect-model",
+        choices=("auto", "physical", "default"),
+        default="auto",
+        help="faulty runs: the study's defect sizes through the tooth model "
+        "(auto: when [gearbox.geometry] exists) or the LPM's default stiffness drops",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, judge and print the evaluation."""
+    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.baseline import load_baseline
     from epicycle.rules.evaluate import evaluate
     from epicycle.rules.montecarlo import MonteCarloSettings
@@ -42,8 +55,12 @@ def run(args: argparse.Namespace) -> int:
     if args.cases < 1:
         raise ConfigError("--cases", f"must be positive, got {args.cases}")
     base = load_baseline(args.baseline)
+    window = args.window_revs or base.extractor.get("window_revs") or default_window_revs(cfg)
     st = MonteCarloSettings(
-        duration_s=args.duration_s, fs_hz=args.fs_hz, window_revs=args.window_revs
+        duration_s=args.duration_s,
+        fs_hz=args.fs_hz,
+        window_revs=window,
+        defect_model=args.defect_model,
     )
     report = evaluate(
         cfg, base, cases=args.cases, seed=args.seed, rules=load_rules(args.rules), settings=st

@@ -15,7 +15,7 @@ from epicycle.apps.demo import FLEET
 def test_demo_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "demo"
     code = main(
-        ["demo", "--out", str(out), "--duration", "3", "--baseline-runs", "8", "--workers", "1"]
+        ["demo", "--out", str(out), "--duration", "8", "--baseline-runs", "8", "--workers", "1"]
     )
     assert code == 0
     text = capsys.readouterr().out

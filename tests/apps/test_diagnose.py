@@ -36,7 +36,9 @@ def fleet(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
         assert main(args.split()) == 0
     (folder / "corrupt.uff").write_bytes(b"    -1\n   58\nnot a dataset at all\n")
     base = folder / "base.json"
+    # short windows keep this contract test fast (the default is a planet hunting period)
     args = f"baseline --config {BENCH} --out {base} --runs 8 --faulty-runs 1 --duration-s 3"
+    args += " --window-revs 4"
     assert main([*args.split(), "--seed", "3"]) == 0
     return folder, base
 
