@@ -75,7 +75,6 @@ def _read_all(paths: list[str], cfg: GearboxConfig) -> list[Any]:
 
 
 def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
-    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     if args.runs < 3:
@@ -86,7 +85,7 @@ def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
         seed=args.seed,
         duration_s=args.duration_s,
         fs_hz=args.fs_hz,
-        window_revs=args.window_revs or default_window_revs(cfg),
+        window_revs=args.window_revs,
         defect_model=args.defect_model,
         pfa_alert=rules.pfa_alert,
         pfa_alarm=rules.pfa_alarm,

@@ -91,17 +91,13 @@ def simulate_fleet(cfg: GearboxConfig, folder: Path, duration_s: float, seed: in
 
 def build_baseline(cfg_path: Path, out: Path, runs: int) -> Path:
     """The LPM baseline of the demo, built once and kept in ``out``."""
-    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     path = out / "baseline.json"
     if path.is_file():
         return path
     cfg = load_config(cfg_path)
-    st = MonteCarloSettings(
-        runs=runs, faulty_runs=3, seed=1, duration_s=8.0, window_revs=default_window_revs(cfg)
-    )
-    base = monte_carlo_baseline(cfg, st)
+    base = monte_carlo_baseline(cfg, MonteCarloSettings(runs=runs, faulty_runs=3, seed=1))
     base.save(path)
     return path
 

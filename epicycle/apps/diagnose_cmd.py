@@ -230,7 +230,6 @@ def _cached_baseline(
     if path.is_file():
         log.info("using cached LPM baseline %s", path)
         return str(path)
-    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     log.warning(
@@ -238,10 +237,7 @@ def _cached_baseline(
         args.baseline_runs,
         path,
     )
-    st = MonteCarloSettings(
-        runs=args.baseline_runs, duration_s=8.0, window_revs=default_window_revs(full)
-    )
-    base = monte_carlo_baseline(full, st)
+    base = monte_carlo_baseline(full, MonteCarloSettings(runs=args.baseline_runs))
     path.parent.mkdir(parents=True, exist_ok=True)
     base.save(path)
     return str(path)

@@ -43,7 +43,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, judge and print the evaluation."""
-    from epicycle.pipeline.windows import default_window_revs
     from epicycle.rules.baseline import load_baseline
     from epicycle.rules.evaluate import evaluate
     from epicycle.rules.montecarlo import MonteCarloSettings
@@ -55,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.cases < 1:
         raise ConfigError("--cases", f"must be positive, got {args.cases}")
     base = load_baseline(args.baseline)
-    window = args.window_revs or base.extractor.get("window_revs") or default_window_revs(cfg)
+    window = args.window_revs or base.extractor.get("window_revs")
     st = MonteCarloSettings(
         duration_s=args.duration_s,
         fs_hz=args.fs_hz,

@@ -8,10 +8,17 @@ potential-energy tooth model (:func:`~epicycle.models.crack_spall.drop_profile`;
 Eur. J. Mech. A 28), so that simulated baselines and detection probabilities refer to defect
 sizes an engineer can measure rather than to hand-picked constants:
 
-* ``extent_fraction``: the share of the damaged tooth's contact (u ∈ [0, ε] mesh cycles)
-  over which the drop is non-zero;
-* ``drop_fraction``: the mean drop over that share (the LPM applies a constant drop over the
-  extent, so the mean preserves the lost stiffness integrated over the tooth's contact).
+* the tooth model's drop is a fraction of the *mesh* stiffness, the LPM's ``drop_fraction`` a
+  fraction of the damaged *pair's* stiffness (:func:`~epicycle.models.defects.apply_defects`
+  divides it by the pairs in contact), so the profile is first multiplied by the number of
+  pairs in contact at each mesh position;
+* the pair-drop profile d(u) over the damaged tooth's contact (u ∈ [0, ε] mesh cycles) is
+  replaced by its equivalent rectangle, the one with the same integral and the same energy:
+  height ``drop_fraction`` = ⟨d²⟩/⟨d⟩ and width ``extent_fraction`` = ⟨d⟩²/⟨d²⟩ (means over
+  the contact). The lost stiffness integrated over the contact is kept exactly, and a
+  spall's near-total unloading over part of the contact is not diluted by the slight
+  section thinning elsewhere (an average over every non-zero position gave 0.34 over 0.79
+  of the contact for the study's spall; this rectangle gives about 0.95 over 0.27).
 """
 
 from __future__ import annotations
@@ -24,13 +31,11 @@ import numpy as np
 from epicycle.config import GearboxConfig
 from epicycle.errors import ModelError
 from epicycle.models.crack_spall import Defect, damaged_role, drop_profile
-from epicycle.models.defects import MAX_DROP, ToothDefect
+from epicycle.models.defects import MAX_DROP, ToothDefect, pairs_in_contact
 from epicycle.models.tooth_stiffness import mesh_stiffnesses
 
 #: LPM defect kind of a damaged member.
 KIND_OF_GEAR = {"sun": "sun-crack", "planet": "planet-spall", "ring": "ring-spall"}
-#: Drop below which the tooth counts as undamaged at that mesh position.
-ACTIVE_DROP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -73,10 +78,10 @@ def equivalent_drop(
     if role is None:
         raise ModelError(f"defect on {defect.gear!r} does not act on the {mesh_name} mesh")
     u, drop = drop_profile(defect, stiffness, load_n, role=role)
-    active = drop > ACTIVE_DROP
-    if not active.any():
+    pair = np.minimum(drop * pairs_in_contact(u, stiffness.mesh.contact_ratio), 1.0)
+    m1, m2 = float(np.mean(pair)), float(np.mean(pair**2))
+    if not m1 > 0.0:
         raise ModelError(f"{defect} removes no mesh stiffness: nothing to simulate")
-    extent = float(active.mean())
-    mean_drop = float(min(MAX_DROP, drop[active].mean()))
-    lpm = ToothDefect(KIND_OF_GEAR[defect.gear], mean_drop, extent, planet=planet)
+    extent = min(1.0, m1 * m1 / m2)
+    lpm = ToothDefect(KIND_OF_GEAR[defect.gear], min(MAX_DROP, m2 / m1), extent, planet=planet)
     return EquivalentDrop(lpm, u, drop, float(drop.max()))

@@ -299,6 +299,7 @@ def evaluate(
     ``settings.defect_model`` (:class:`~epicycle.rules.montecarlo.DefectModel`).
     """
     st = settings or MonteCarloSettings()
+    st = replace(st, window_revs=st.window_for(cfg))
     severity = max(st.severities)
     defects = DefectModel.for_config(cfg, st.defect_model)
     _check_defect_model(base, defects)

@@ -516,20 +516,31 @@ def truth_labels(table: pd.DataFrame) -> list[str]:
 
 @dataclass(frozen=True)
 class MonteCarloSettings:
-    """Sizes of a Monte-Carlo baseline."""
+    """Sizes of a Monte-Carlo baseline.
+
+    ``window_revs`` is the indicator window in carrier revolutions; ``None`` takes whole planet
+    hunting periods (:func:`epicycle.pipeline.windows.default_window_revs`). ``duration_s`` is
+    lengthened per case, up to 4×, to hold three windows (:func:`case_duration_s`).
+    """
 
     runs: int = 80
     faulty_runs: int = 10
     seed: int = 0
     severities: tuple[float, ...] = (0.5, 1.0)
     faults: tuple[str, ...] = DEFAULT_FAULTS
-    duration_s: float = 4.0
+    duration_s: float = 8.0
     fs_hz: float = 20480.0
-    window_revs: int = 4
+    window_revs: int | None = None
     normalise: bool = False
     pfa_alert: float = 1e-2
     pfa_alarm: float = 1e-3
     defect_model: DefectModelKind = "auto"
+
+    def window_for(self, cfg: GearboxConfig) -> int:
+        """The indicator window of ``cfg``, carrier revolutions."""
+        from epicycle.pipeline.windows import default_window_revs
+
+        return self.window_revs or default_window_revs(cfg)
 
 
 def monte_carlo_baseline(
@@ -542,6 +553,7 @@ def monte_carlo_baseline(
 ) -> Baseline:
     """LPM baseline: healthy Monte-Carlo → limits; faulty runs → PD and the classifier."""
     st = settings or MonteCarloSettings()
+    st = replace(st, window_revs=st.window_for(cfg))
     rules = rules or load_rules()
     defects = DefectModel.for_config(cfg, st.defect_model)
     run = functools.partial(

@@ -32,10 +32,13 @@ def test_kinds_follow_the_damaged_member(bench_config: Any) -> None:
     assert crack.defect.kind == "sun-crack"
     assert spall.defect.kind == "planet-spall"
     assert spall.defect.planet == 2
-    # the LPM's constant drop over the extent keeps the profile's integrated stiffness loss
-    active = spall.drop > 1e-6
-    assert spall.defect.drop_fraction == pytest.approx(spall.drop[active].mean())
-    assert spall.peak_drop >= spall.defect.drop_fraction
+    # the LPM's rectangle (pair-stiffness drop over a share of the contact): a spall nearly
+    # unloads the damaged pair over part of its contact, not a shallow drop over all of it
+    d = spall.defect
+    assert d.drop_fraction > 0.8
+    assert 0.0 < d.extent_fraction < 0.5
+    # its lost pair stiffness ≤ the mesh-stiffness loss × the (at most 2) pairs in contact
+    assert 0.0 < d.drop_fraction * d.extent_fraction <= 2.0 * spall.drop.mean() + 1e-12
 
 
 def _args(**kw: Any) -> argparse.Namespace:

@@ -149,8 +149,10 @@ def test_case_defects_are_the_tooth_model_drops(bench_config: GearboxConfig) -> 
     assert crack == ref
     assert spall == equivalent_drop(PRESETS["study-spall"], bench_config, load_n=load_n).defect
     assert spall.planet == 0  # planet 1 of the test set (SPEC §3)
-    # the study's 5.7 mm crack removes ~3× less stiffness than the LPM's default drop
-    assert 0.08 < crack.drop_fraction < 0.15 < DEFAULTS["sun-crack"][0]
+    # the study's 5.7 mm crack removes about half the pair stiffness (integrated over the
+    # contact) of the LPM's default sun-crack drop
+    default_loss = DEFAULTS["sun-crack"][0] * DEFAULTS["sun-crack"][1]
+    assert 0.1 < crack.drop_fraction * crack.extent_fraction < 0.2 < default_loss
     cracks = [
         dm.defects(bench_config, replace(case, fault="sun-crack", severity=s)) or ()
         for s in (0.5, 1.0, 1.5)
@@ -185,7 +187,7 @@ def test_baseline_records_the_defect_model(physical: Any) -> None:
     crack = by_fault["sun-crack"]
     assert crack.physical["length_m"] == pytest.approx(0.0057)
     assert crack.drop_range[0] <= crack.drop_fraction <= crack.drop_range[1]
-    assert 0.08 < crack.drop_fraction < 0.15
+    assert 0.1 < crack.drop_fraction * crack.extent_fraction < 0.2
     assert crack.load_nm == pytest.approx(600.0)  # mid [operating] load range
     again = baseline_from_dict(physical.to_json_dict())
     assert again.provenance.defect_model == doc
@@ -200,9 +202,10 @@ def test_physical_sun_crack_pd_is_below_the_default_drops(
     assert default.provenance.defect_model.defects[1].drop_fraction == DEFAULTS["sun-crack"][0]
     pd_phys = physical.detection["sun_fault_db"]["sun-crack@1"]["alarm"]
     pd_default = default.detection["sun_fault_db"]["sun-crack@1"]["alarm"]
-    # evidence 10 dB x loss over 0.5 dB noise: default 3 dB → certain, physical ~1.1 dB → rare
+    # evidence 10 dB x loss over 0.5 dB noise: default 3 dB → certain, physical ~1.6 dB, about
+    # at the alarm limit → a coin toss
     assert pd_default > 0.95
-    assert pd_phys < 0.5
+    assert pd_phys < 0.8
 
 
 def test_evaluate_reports_and_checks_the_defect_model(
@@ -218,7 +221,7 @@ def test_evaluate_reports_and_checks_the_defect_model(
     )
     assert report.defects["model"] == "physical"
     assert "defect model: physical" in report.format()
-    assert "sun-crack@1: drop 0.1" in report.format()
+    assert "sun-crack@1: drop 0.2" in report.format()
     cells = report.false_alarm_by_regime
     assert sum(c["n"] for c in cells.values()) == 4
     for c in [*cells.values(), *report.detection_by_regime["sun"].values()]:
