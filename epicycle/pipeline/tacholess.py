@@ -1,269 +1,107 @@
-"""Speed without a tacho: track the shaft speed as a ridge of the time–frequency plane.
+"""Speed without a tacho: the shaft speed from the vibration (``source="vibration"``).
 
-Method (instantaneous-speed estimation without tacho: Urbanek, Barszcz & Antoni 2013, "A
-two-step procedure for estimation of instantaneous rotational speed with large
-fluctuations", MSSP 38; ridge extraction by dynamic programming as in Iatsenko, McClintock &
-Stefanovska 2016, "Extraction of instantaneous frequencies from ridges in time-frequency
-representations of signals", Signal Process. 125; multi-order "harmonic comb" scoring in the
-spirit of the pitch-tracking harmonic sum, Hermes 1988, JASA 83):
+Method (Urbanek, Barszcz & Antoni 2013, "A two-step procedure for estimation of
+instantaneous rotational speed with large fluctuations", MSSP 38; Leclère, André & Antoni
+2016, "A multi-order probabilistic approach for Instantaneous Angular Speed tracking",
+MSSP 81):
 
-1. The vibration is band-limited to the band the kinematic lines can occupy (highest comb
-   order × top of the configured speed range, with margin) and decimated (zero-phase FFT).
-2. STFT magnitude (Hann, zero-padded). Each bin is normalised by the frame's median in the
-   band and its log taken, clipped at 0 (a missing line costs nothing, a present line scores
-   its prominence).
-3. For every candidate shaft speed f on a log-spaced grid, the comb score sums these values at
-   the kinematic orders o_k·f (mesh harmonics, the lines a ring sensor of an equally spaced,
-   sequentially phased set sees strongest — the multiple of N nearest h·Z_r, SPEC §2,
-   McFadden & Smith 1985 — and the planet pass), weighted. Using several lines makes the
-   speed unambiguous (the mesh order 65 and the ring-sensor line 66 differ by 1.5 %).
-4. The speed path maximises the summed comb score minus a quadratic penalty on relative
-   speed jumps between frames (Viterbi), refined per frame by parabolic interpolation, and is
-   integrated to angle → ``SpeedProfile(source="vibration")``.
-4b. The angle is refined (:data:`PHASE_PASSES` times) from the phases of the comb lines in the
-   angle domain, fused over all clean lines by re-weighted least squares
-   (:func:`refine_by_phase`): one line's phase also follows its own transfer path (a line
-   crossing a resonance turns by up to π), a true angle error moves all lines ∝ order.
-5. Confidence = ridge prominence: median over frames of the strongest comb line's level above
-   the band median (dB), mapped linearly from 6 dB (0) to 26 dB (1) → ``quality``.
+1. Kinematic comb (:func:`comb_orders`): the lines a sensor sees — for a ring-fixed sensor
+   of a planetary stage the planet-pass-surviving lines around every mesh harmonic
+   (:func:`~epicycle.kinematics.ring_sensor_lines`, McFadden & Smith 1985), else the GMF
+   harmonics — and the planet pass, as many mesh harmonics as the band holds.
+2. Ridge: multi-order comb score of candidate speeds over the STFT, seeded by the
+   configured speed range, tracked with a continuity penalty by dynamic programming, with
+   a ratio check that yields the confidence (:mod:`epicycle.pipeline.tacholess_ridge`).
+3. The path is integrated to angle and refined (:data:`PHASE_PASSES` times) from the phases
+   of the clean comb lines in the angle domain, fused over lines by re-weighted least
+   squares (:func:`refine_by_phase`).
+4. Order-domain check (:func:`order_check`): the channel is resampled with the refined
+   angle and the same comb scores the whole-record order spectrum against the comb scaled
+   by every ratio in [1/2.5, 2.5]. If another ratio (4/3, 1/2, ...) explains the lines
+   better, the profile is rescaled, refined again and kept if its check is better.
+5. ``SpeedProfile.quality`` = detection (comb z-score at ratio 1 and at least
+   :data:`~epicycle.pipeline.tacholess_ridge.SEEN_LINES` comb lines seen) × uniqueness
+   (margin over the best other ratio) × sharpness (the lines' power concentrated in their
+   order bin, which drops when part of the record is tracked wrongly) × the fraction of
+   :data:`SEGMENTS` parts of the record whose lines are seen. It is low on noise,
+   when another order identity explains the data nearly as well, and when part of the
+   record is lost. ``pulse_flags`` = 1 at knots where the ridge saw no line (speed
+   interpolated there).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+import scipy.fft as sp_fft
+from numpy.typing import ArrayLike
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain, dominant_lines, ring_sensor_lines
-from epicycle.pipeline.envelope import analytic_band
-from epicycle.pipeline.resample import fft_lowpass, resample_channel
+from epicycle.pipeline.resample import resample_channel
 from epicycle.pipeline.spectra import order_spectrum, window_values
+from epicycle.pipeline.tacholess_ridge import (
+    BAND_MARGIN,
+    DETECTION_Z,
+    FULL_MARGIN,
+    SEEN_LEVEL,
+    SEEN_LINES,
+    WINDOW_S,
+    SpeedTrack,
+    comb_score,
+    line_evidence,
+    main_lobe,
+    nearest_bins,
+    robust_z,
+    track_speed,
+)
+
+__all__ = [
+    "OrderCheck",
+    "SpeedTrack",
+    "comb_harmonics",
+    "comb_orders",
+    "order_check",
+    "profile_from_track",
+    "refine_by_phase",
+    "tacholess_from_config",
+    "tacholess_profile",
+    "track_speed",
+]
 
 log = logging.getLogger(__name__)
 
-#: Frequency margin around the expected band of the tracked lines.
-BAND_MARGIN = 0.15
-#: Prominence (dB) mapped to confidence 0 and 1.
-PROMINENCE_DB = (6.0, 26.0)
-#: Default STFT window, s (hop: a quarter window).
-WINDOW_S = 0.5
-#: Penalty on a jump of MAX_STEP (relative speed change per hop), in comb-score units.
-JUMP_PENALTY = 0.5
-#: Largest relative speed change between frames.
-MAX_STEP = 0.03
-#: Largest speed-grid size.
-MAX_GRID = 20_000
-#: Grid cells per largest jump in the coarse dynamic-programming pass.
-COARSE_JUMPS = 8
-#: Half-width of the single-line refinement window, relative to the line frequency.
-REFINE_SPAN = 0.015
 #: Phase-demodulation refinement passes.
 PHASE_PASSES = 2
 #: Band SNR (power ratio) a comb line needs to take part in the phase refinement.
 MIN_LINE_SNR = 4.0
-#: Mesh harmonics in the comb.
+#: Most comb lines (best band SNR first) fused in the phase refinement.
+MAX_PHASE_LINES = 8
+#: Ratios checked in the angle domain: 1/RATIO_SPAN … RATIO_SPAN.
+RATIO_SPAN = 2.5
+#: Parts of the record checked separately for their comb lines.
+SEGMENTS = 4
+#: Half-width (orders) of the band a sharp line's power is compared with.
+SHARP_BAND = 0.45
+#: Mesh harmonics in the comb by default.
 COMB_HARMONICS = 3
-
-
-@dataclass(frozen=True)
-class SpeedTrack:
-    """Tracked shaft speed: frame times, speed (rev/s) and per-frame prominence (dB)."""
-
-    time_s: FloatArray
-    speed_hz: FloatArray
-    prominence_db: FloatArray
-
-    @property
-    def confidence(self) -> float:
-        """Median prominence mapped to [0, 1] (module docstring, step 5)."""
-        lo, hi = PROMINENCE_DB
-        return float(np.clip((np.median(self.prominence_db) - lo) / (hi - lo), 0.0, 1.0))
-
-
-def track_speed(
-    x: FloatArray,
-    fs_hz: float,
-    orders: ArrayLike,
-    speed_range_hz: tuple[float, float],
-    *,
-    weights: ArrayLike | None = None,
-    window_s: float = WINDOW_S,
-    t0_s: float = 0.0,
-) -> SpeedTrack:
-    """Shaft speed from a vibration by dynamic programming on a multi-order STFT comb.
-
-    Parameters
-    ----------
-    x : ndarray
-        Signal (no gaps).
-    fs_hz : float
-        Sample rate, Hz.
-    orders : array_like
-        Orders of the shaft expected in the signal (one order = a plain ridge tracker).
-    speed_range_hz : (float, float)
-        Speed range of the shaft, rev/s (the search seed).
-    weights : array_like, optional
-        Weight of each order in the comb (default 1).
-    window_s : float
-        STFT window, s.
-    t0_s : float
-        Time of ``x[0]``, s.
-    """
-    o = np.atleast_1d(np.asarray(orders, dtype=np.float64))
-    w = np.ones(o.size) if weights is None else np.asarray(weights, dtype=np.float64)
-    lo, hi = speed_range_hz
-    if not 0 < lo < hi or np.any(o <= 0) or w.shape != o.shape:
-        raise SignalError(f"track_speed: need 0 < low < high and positive orders, got {lo}, {hi}")
-    top_hz = o.max() * hi * (1 + BAND_MARGIN)
-    y, rate = _decimate_to_band(np.asarray(x, dtype=np.float64), fs_hz, top_hz)
-    mag, freqs, centres = _stft(y, rate, window_s)
-    level = _normalised_log(mag, freqs, (o.min() * lo * (1 - BAND_MARGIN), top_hz))
-    grid = _speed_grid(lo * (1 - BAND_MARGIN), hi * (1 + BAND_MARGIN), freqs[1], o.max())
-    index = np.rint(np.outer(o, grid) / freqs[1]).astype(np.int64)
-    index = np.minimum(index, freqs.size - 1)
-    score = np.tensordot(w, level[:, index], axes=(0, 1))  # frames × grid
-    step = math.log(grid[1] / grid[0])
-    path = _coarse_to_fine_path(score, max(1, math.ceil(math.log1p(MAX_STEP) / step)))
-    coarse = grid[0] * np.exp(step * (path + _parabolic_shift(score, path)))
-    on_path = level[np.arange(path.size)[:, None], index[:, path].T]  # frames × orders
-    # relative precision of a line's frequency grows with its order and its prominence
-    best = int(np.argmax(np.log(o) + np.median(on_path, axis=0)))
-    speed = _refine_on_line(mag, freqs, o[best] * coarse) / o[best]
-    prominence = 20.0 / math.log(10.0) * on_path.max(axis=1)  # natural log → dB
-    return SpeedTrack(np.asarray(centres + t0_s, dtype=np.float64), speed, prominence)
-
-
-def _refine_on_line(mag: FloatArray, freqs: FloatArray, seed_hz: FloatArray) -> FloatArray:
-    """Peak of the line near ``seed_hz`` in each frame (±1.5 %, parabolic on log |X|).
-
-    The second step of Urbanek et al. (2013): the comb gives an unambiguous speed, the
-    strongest single line of the comb gives its precise value.
-    """
-    bin_hz = freqs[1]
-    out = np.empty(seed_hz.size)
-    for f, seed in enumerate(seed_hz):
-        half = max(2, math.ceil(REFINE_SPAN * seed / bin_hz))
-        centre = round(seed / bin_hz)
-        lo, hi = max(1, centre - half), min(freqs.size - 1, centre + half + 1)
-        if hi - lo < 3:
-            out[f] = seed
-            continue
-        k = lo + int(np.argmax(mag[f, lo:hi]))
-        a, b, c = np.log(np.maximum(mag[f, k - 1 : k + 2], 1e-300))
-        denom = a - 2 * b + c
-        shift = 0.5 * (a - c) / denom if denom < 0 else 0.0
-        out[f] = (k + float(np.clip(shift, -0.5, 0.5))) * bin_hz
-    return out
-
-
-def _stft(x: FloatArray, rate: float, window_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """STFT magnitude (frames × bins, zero-padded 4×), bin frequencies and frame centres."""
-    n_win = max(16, round(window_s * rate))
-    if x.size < n_win:
-        raise SignalError(
-            f"record of {x.size / rate:.2f} s is shorter than one {window_s} s window"
-        )
-    hop = max(1, n_win // 4)
-    frames = np.lib.stride_tricks.sliding_window_view(x, n_win)[::hop]
-    w = window_values("hann", n_win)
-    n_fft = 4 * n_win
-    mag = np.abs(np.fft.rfft((frames - frames.mean(axis=1, keepdims=True)) * w, n_fft, axis=1))
-    freqs = np.asarray(np.fft.rfftfreq(n_fft, 1.0 / rate), dtype=np.float64)
-    centres = (np.arange(frames.shape[0]) * hop + (n_win - 1) / 2) / rate
-    return mag, freqs, np.asarray(centres, dtype=np.float64)
-
-
-def _normalised_log(mag: FloatArray, freqs: FloatArray, band_hz: tuple[float, float]) -> FloatArray:
-    """log(|X| / frame median in the band), clipped at 0; zero outside the band."""
-    cols = (freqs >= band_hz[0]) & (freqs <= band_hz[1])
-    if np.count_nonzero(cols) < 3:
-        raise SignalError(f"speed search band {band_hz} Hz holds fewer than 3 STFT bins")
-    median = np.median(mag[:, cols], axis=1, keepdims=True)
-    level = np.log(np.maximum(mag, 1e-300) / np.maximum(median, 1e-300))
-    return np.where(cols, np.maximum(level, 0.0), 0.0)
-
-
-def _speed_grid(lo: float, hi: float, bin_hz: float, max_order: float) -> FloatArray:
-    """Log-spaced speeds; a step moves the highest order by a quarter bin at the top."""
-    step = max(0.25 * bin_hz / (max_order * hi), math.log(hi / lo) / MAX_GRID)
-    count = math.ceil(math.log(hi / lo) / step) + 1
-    return np.asarray(lo * np.exp(step * np.arange(count)), dtype=np.float64)
-
-
-def _decimate_to_band(x: FloatArray, fs_hz: float, top_hz: float) -> tuple[FloatArray, float]:
-    """Zero-phase low-pass at ``top_hz`` and reduce the rate to about 4× ``top_hz``."""
-    target = 4.0 * top_hz
-    if target >= fs_hz / 2:
-        return np.asarray(x, dtype=np.float64), fs_hz
-    n_out = 2 * math.ceil(x.size * target / fs_hz / 2)
-    y = fft_lowpass(x, x.size, n_out, 1.1 * top_hz * x.size / fs_hz, 1.3 * top_hz * x.size / fs_hz)
-    return y, fs_hz * y.size / x.size
-
-
-def _coarse_to_fine_path(score: FloatArray, max_jump: int) -> NDArray[np.int_]:
-    """Viterbi on a max-pooled grid (≤ :data:`COARSE_JUMPS` cells per jump), then the best fine
-    cell within ±1 coarse cell of the coarse path."""
-    pool = max(1, math.ceil(max_jump / COARSE_JUMPS))
-    n_frames, n = score.shape
-    cells = math.ceil(n / pool)
-    padded = np.full((n_frames, cells * pool), -np.inf)
-    padded[:, :n] = score
-    coarse = padded.reshape(n_frames, cells, pool).max(axis=2)
-    jump = max(1, math.ceil(max_jump / pool))
-    path = _viterbi(coarse, JUMP_PENALTY, jump, float(jump))
-    lo = np.clip((path - 1) * pool, 0, n - 1)
-    hi = np.clip((path + 2) * pool, 1, n)
-    fine = np.empty(n_frames, dtype=np.int64)
-    for f in range(n_frames):
-        fine[f] = lo[f] + int(np.argmax(score[f, lo[f] : hi[f]]))
-    return fine
-
-
-def _viterbi(
-    score: FloatArray, penalty: float, max_jump: int, scale: float = 1.0
-) -> NDArray[np.int_]:
-    """Best path (one column per row) maximising Σ score − penalty·(Δ/scale)², |Δ| ≤ max_jump."""
-    n_frames, n_bins = score.shape
-    total = score[0].copy()
-    back = np.zeros((n_frames, n_bins), dtype=np.int64)
-    jumps = np.arange(-max_jump, max_jump + 1)
-    cost = penalty * (jumps / scale) ** 2
-    idx = np.arange(n_bins)
-    for f in range(1, n_frames):
-        best = np.full(n_bins, -np.inf)
-        arg = np.zeros(n_bins, dtype=np.int64)
-        for j, c in zip(jumps, cost, strict=True):
-            src = idx - j
-            ok = (src >= 0) & (src < n_bins)
-            cand = np.full(n_bins, -np.inf)
-            cand[ok] = total[src[ok]] - c
-            better = cand > best
-            best[better] = cand[better]
-            arg[better] = src[better]
-        total = best + score[f]
-        back[f] = arg
-    path = np.empty(n_frames, dtype=np.int64)
-    path[-1] = int(np.argmax(total))
-    for f in range(n_frames - 1, 0, -1):
-        path[f - 1] = back[f, path[f]]
-    return path
-
-
-def _parabolic_shift(score: FloatArray, path: NDArray[np.int_]) -> FloatArray:
-    """Sub-grid offset of each path point by parabolic interpolation of the score."""
-    k = np.clip(path, 1, score.shape[1] - 2)
-    rows = np.arange(path.size)
-    a, b, c = score[rows, k - 1], score[rows, k], score[rows, k + 1]
-    denom = a - 2 * b + c
-    safe = np.where(denom < 0, denom, -1.0)
-    shift = np.where(denom < 0, 0.5 * (a - c) / safe, 0.0)
-    return np.asarray(np.clip(shift, -0.5, 0.5) + (k - path), dtype=np.float64)
+#: Most mesh harmonics in the comb.
+MAX_HARMONICS = 12
+#: Weight ratio of successive mesh harmonics in the comb (Hermes 1988's 0.84): a speed
+#: below the true one matches the true lines with its higher, lighter teeth.
+HARMONIC_DECAY = 0.84
+#: Most sensors tried by :func:`tacholess_from_config`.
+MAX_SENSORS = 4
+#: Quality at which :func:`tacholess_from_config` stops trying further sensors.
+GOOD_QUALITY = 0.9
+#: Highest comb frequency, Hz (and at most 0.4·fs): gear lines above it are rarely clean.
+MAX_COMB_HZ = 5000.0
 
 
 def profile_from_track(
@@ -287,7 +125,7 @@ def profile_from_track(
 
 
 def comb_orders(
-    train: GearTrain, shaft: str, *, ring_sensor: bool = True
+    train: GearTrain, shaft: str, *, ring_sensor: bool = True, harmonics: int = COMB_HARMONICS
 ) -> tuple[FloatArray, FloatArray]:
     """Kinematic orders of ``shaft`` for the comb, with weights.
 
@@ -295,29 +133,45 @@ def comb_orders(
     :func:`~epicycle.kinematics.ring_sensor_lines` around each mesh harmonic (relative
     predicted amplitude ≥ 0.3, weight = that amplitude; GMF itself only where the planets do
     not cancel it) and the planet pass (weight 0.5); another sensor sees the mesh harmonics
-    h·GMF (weight 1), h = 1..:data:`COMB_HARMONICS`.
+    h·GMF (weight 1), h = 1..``harmonics``. Real transfer paths reshape the amplitudes, so the
+    weights only rank the lines of one harmonic; the ridge caps each line's evidence.
     """
     orders = train.orders(shaft)
     gmf = orders["gmf"]
     if gmf is None:
         raise SignalError(f"shaft {shaft!r} is fixed: no order to track")
+    if harmonics < 1:
+        raise SignalError(f"comb_orders: harmonics must be >= 1, got {harmonics}")
     per_carrier = abs(train.ratio("carrier") - train.ratio("ring")) / abs(train.ratio(shaft))
     table: dict[float, float] = {}
     if not ring_sensor or per_carrier == 0:
-        for h in range(1, COMB_HARMONICS + 1):
-            table[round(h * float(gmf), 6)] = 1.0
+        for h in range(1, harmonics + 1):
+            table[round(h * float(gmf), 6)] = HARMONIC_DECAY ** (h - 1)
     else:
-        lines = ring_sensor_lines(train.stage, COMB_HARMONICS)
+        lines = ring_sensor_lines(train.stage, harmonics)
         strongest = {line.harmonic: line.amplitude for line in dominant_lines(lines)}
         for line in lines:
             rel = line.amplitude / strongest[line.harmonic]
             if rel >= 0.3:
                 key = round(line.carrier_order * per_carrier, 6)
-                table[key] = max(table.get(key, 0.0), rel)
+                weight = rel * HARMONIC_DECAY ** (line.harmonic - 1)
+                table[key] = max(table.get(key, 0.0), weight)
         if orders["planet_pass"]:
             table.setdefault(round(float(orders["planet_pass"]), 6), 0.5)
     keys = sorted(table)
     return np.asarray(keys, dtype=np.float64), np.asarray([table[k] for k in keys])
+
+
+def comb_harmonics(gmf_order: float, top_speed_hz: float, fs_hz: float) -> int:
+    """Mesh harmonics that fit below min(0.4·fs, :data:`MAX_COMB_HZ`) at the top speed.
+
+    Between 1 and :data:`MAX_HARMONICS`. All comb lines stay in band for every candidate
+    speed, so a candidate below the true speed cannot gain lines the true one lacks (the
+    harmonic-sum bias towards subharmonics).
+    """
+    band = min(0.4 * fs_hz, MAX_COMB_HZ)
+    fit = math.floor(band / (gmf_order * top_speed_hz * (1 + BAND_MARGIN)))
+    return int(np.clip(fit, 1, MAX_HARMONICS))
 
 
 def tacholess_profile(
@@ -343,6 +197,18 @@ def tacholess_profile(
         Shaft name.
     window_s : float
         STFT window, s.
+
+    Returns
+    -------
+    SpeedProfile
+        ``source="vibration"``; ``quality`` from the order-domain check (module docstring,
+        step 5; the ridge confidence when the record holds fewer than 4 revolutions);
+        ``pulse_flags`` = 1 where the ridge saw no line.
+
+    Raises
+    ------
+    SignalError
+        Gaps in the channel, a record shorter than one window, or an invalid speed range.
     """
     if ch.gaps:
         raise SignalError(f"channel {ch.name!r} has data gaps; estimate speed per segment")
@@ -351,7 +217,49 @@ def tacholess_profile(
         ch.samples, ch.fs_hz, orders, (lo, hi), weights=weights, window_s=window_s, t0_s=ch.t0_s
     )
     span = (ch.t0_s, ch.t0_s + (ch.n_samples - 1) / ch.fs_hz)
-    profile = profile_from_track(track, shaft=shaft, span_s=span)
+    profile = _refined(ch, profile_from_track(track, shaft=shaft, span_s=span), orders)
+    o = np.atleast_1d(np.asarray(orders, dtype=np.float64))
+    w = np.ones(o.size) if weights is None else np.asarray(weights, dtype=np.float64)
+    try:
+        profile = _checked(ch, profile, o, w, (lo, hi))
+    except SignalError as err:
+        log.info("tacholess: no order-domain check (%s); ridge confidence kept", err)
+    return _with_weak_flags(profile, track)
+
+
+def _checked(
+    ch: Channel,
+    profile: SpeedProfile,
+    o: FloatArray,
+    w: FloatArray,
+    range_hz: tuple[float, float] | None = None,
+) -> SpeedProfile:
+    """The profile with the quality of its :func:`order_check`; rescaled (and refined again)
+    when another ratio explains the lines better, the rescaled speed stays within
+    ``range_hz`` (rev/s, ± the band margin) and the rescaled profile checks better."""
+    check = order_check(ch, profile, o, w)
+    if check.best_ratio != 1.0 and _within(profile, check.best_ratio, range_hz):
+        # the whole path may sit on a wrong ratio (e.g. 4/3): rescale, refine, keep if better
+        moved = _refined(ch, _scaled(profile, check.best_ratio), o)
+        moved_check = order_check(ch, moved, o, w)
+        if moved_check.confidence > check.confidence:
+            log.info("tacholess: order check moves the speed by %.4f", check.best_ratio)
+            profile, check = moved, moved_check
+    log.debug("tacholess: order check %s", check)
+    return dataclasses.replace(profile, quality=check.confidence)
+
+
+def _within(profile: SpeedProfile, ratio: float, range_hz: tuple[float, float] | None) -> bool:
+    """Whether the median speed × ``ratio`` lies in ``range_hz`` widened by the band margin."""
+    if range_hz is None:
+        return True
+    speed = ratio * float(np.median(np.diff(profile.angle_rev) / np.diff(profile.times_s)))
+    lo, hi = range_hz
+    return lo * (1 - BAND_MARGIN) <= speed <= hi * (1 + BAND_MARGIN)
+
+
+def _refined(ch: Channel, profile: SpeedProfile, orders: ArrayLike) -> SpeedProfile:
+    """:data:`PHASE_PASSES` passes of :func:`refine_by_phase` (stops at the first failure)."""
     for _ in range(PHASE_PASSES):  # each pass sharpens the lines the next one picks from
         try:
             profile = refine_by_phase(ch, profile, orders)
@@ -359,6 +267,152 @@ def tacholess_profile(
             log.info("tacholess: phase refinement stopped (%s)", err)
             break
     return profile
+
+
+def _scaled(profile: SpeedProfile, ratio: float) -> SpeedProfile:
+    """The profile with its speed multiplied by ``ratio``."""
+    return dataclasses.replace(profile, angle_rev=profile.angle_rev * ratio)
+
+
+@dataclass(frozen=True)
+class OrderCheck:
+    """Order-domain verification of a speed profile (:func:`order_check`).
+
+    Attributes
+    ----------
+    score_z : float
+        Comb z-score of the resampled order spectrum at ratio 1 (P₁).
+    runner_up_z : float
+        Best comb z-score at a ratio outside the main lobe around 1 (P₂).
+    best_ratio : float
+        Ratio with the best comb score (1.0 unless it lies outside the main lobe).
+    lines_seen : int
+        Comb lines above :data:`~epicycle.pipeline.tacholess_ridge.SEEN_LEVEL`.
+    sharpness : float
+        Median over the seen lines of the power within ±2 bins over the power within
+        ±:data:`SHARP_BAND` orders: 1 when the angle is right over the whole record, lower
+        when part of it is smeared.
+    comb_size : int
+        Number of comb orders.
+    confirmed : float
+        Fraction of the record's parts in which the comb lines are seen (:func:`order_check`).
+    """
+
+    score_z: float
+    runner_up_z: float
+    best_ratio: float
+    lines_seen: int
+    sharpness: float
+    comb_size: int
+    confirmed: float
+
+    @property
+    def confidence(self) -> float:
+        """Detection × uniqueness × sharpness × confirmed fraction, each in [0, 1]."""
+        lo, hi = DETECTION_Z
+        z_part = float(np.clip((self.score_z - lo) / (hi - lo), 0.0, 1.0))
+        seen = min(1.0, self.lines_seen / min(SEEN_LINES, self.comb_size))
+        margin = 1.0 - max(self.runner_up_z, 0.0) / max(self.score_z, 1e-9)
+        unique = float(np.clip(margin / FULL_MARGIN, 0.0, 1.0))
+        return z_part * seen * unique * self.sharpness * self.confirmed
+
+
+def order_check(
+    ch: Channel, profile: SpeedProfile, orders: FloatArray, weights: FloatArray
+) -> OrderCheck:
+    """Verify a speed profile in the angle domain: comb score of the order spectrum against
+    the same comb scaled by any ratio r in [1/2.5, 2.5], and the sharpness of the lines.
+
+    With the right angle every kinematic line of the whole record collapses into one order
+    bin (computed order tracking; Fyfe & Munck 1997, "Analysis of computed order tracking",
+    MSSP 11); a path on a wrong ratio puts the lines at the wrong orders, one partly wrong
+    smears them. The scoring is the ridge's (:func:`~epicycle.pipeline.tacholess_ridge.
+    comb_score` on the order spectrum, robust z-scores over r), so the confidence means the
+    same for every record.
+
+    Raises
+    ------
+    SignalError
+        Fewer than 4 revolutions.
+    """
+    spr = 1 << max(6, math.ceil(math.log2(4.0 * orders.max())))
+    top = 1.3 * orders.max() * RATIO_SPAN
+    sig = resample_channel(ch, profile, spr, top if top < spr / 2 else None)
+    if sig.n_revs < 4:
+        raise SignalError(f"{sig.n_revs} revolutions are too few for the order check")
+    spec = order_spectrum(sig, max_order=min(top, spr / 2))
+    bin_o = float(spec.orders[1] - spec.orders[0])
+    evidence = line_evidence(spec.amplitude[None, :], (orders.min() / RATIO_SPAN, top), bin_o)
+    step = bin_o / (2.0 * orders.max())
+    ratios = np.exp(np.arange(-math.log(RATIO_SPAN), math.log(RATIO_SPAN) + step, step))
+    p = robust_z(comb_score(evidence, bin_o, ratios, orders, weights))[0]
+    centre = int(np.argmin(np.abs(np.log(ratios))))
+    lo, hi = main_lobe(p, centre, max(1, math.ceil(0.005 / step)))
+    outside = np.ones(p.size, dtype=bool)
+    outside[lo : hi + 1] = False
+    k = int(np.argmax(np.where(outside, p, -np.inf)))
+    best = float(ratios[k]) if p[k] > p[centre] else 1.0
+    tooth = nearest_bins(orders, bin_o, evidence.shape[1])
+    seen = evidence[0, tooth] > SEEN_LEVEL
+    return OrderCheck(
+        score_z=float(np.max(p[lo : hi + 1])),
+        runner_up_z=float(p[k]),
+        best_ratio=best,
+        lines_seen=int(np.count_nonzero(seen)),
+        sharpness=_sharpness(spec.orders, spec.amplitude, orders[seen]),
+        comb_size=orders.size,
+        confirmed=_confirmed_fraction(sig.samples[: sig.n_revs * spr], spr, orders, top),
+    )
+
+
+def _confirmed_fraction(x: FloatArray, spr: int, orders: FloatArray, top: float) -> float:
+    """Fraction of :data:`SEGMENTS` equal parts of the resampled record in which at least
+    min(:data:`~epicycle.pipeline.tacholess_ridge.SEEN_LINES`, comb size) comb lines are
+    seen at their orders (1.0 when the parts would hold fewer than 4 revolutions)."""
+    revs = x.size // spr // SEGMENTS
+    if revs < 4:
+        return 1.0
+    need = min(SEEN_LINES, orders.size)
+    window = window_values("hann", revs * spr)
+    ok = 0
+    for part in x[: SEGMENTS * revs * spr].reshape(SEGMENTS, -1):
+        amp = np.abs(np.fft.rfft((part - part.mean()) * window))[: math.ceil(top * revs) + 1]
+        ev = line_evidence(amp[None, :], (orders.min() / RATIO_SPAN, top), 1.0 / revs)
+        ok += int(
+            np.count_nonzero(ev[0, nearest_bins(orders, 1.0 / revs, ev.shape[1])] > SEEN_LEVEL)
+            >= need
+        )
+    return ok / SEGMENTS
+
+
+def _sharpness(axis: FloatArray, amplitude: FloatArray, seen: FloatArray) -> float:
+    """Median over lines of the power within ±2 bins over the power within ±:data:`SHARP_BAND`
+    orders (narrower than the usual sideband spacings); 0 without lines."""
+    if seen.size == 0:
+        return 0.0
+    power = amplitude**2
+    bin_o = axis[1] - axis[0]
+    out = []
+    for o in seen:
+        band = power[np.abs(axis - o) <= max(SHARP_BAND, 5.5 * bin_o)].sum()
+        peak = power[np.abs(axis - o) <= 2.5 * bin_o].sum()
+        out.append(peak / band if band > 0 else 0.0)
+    return float(np.clip(np.median(out), 0.0, 1.0))
+
+
+def _with_weak_flags(profile: SpeedProfile, track: SpeedTrack) -> SpeedProfile:
+    """The profile with ``pulse_flags`` = 1 at knots nearest to a weak ridge frame
+    (:attr:`SpeedTrack.weak`: the speed there is interpolated, not measured)."""
+    position = np.interp(profile.times_s, track.time_s, np.arange(track.time_s.size))
+    frame = np.rint(position).astype(np.int64)
+    return SpeedProfile(
+        profile.shaft,
+        profile.times_s,
+        profile.angle_rev,
+        source=profile.source,
+        quality=profile.quality,
+        pulse_flags=track.weak[frame].astype(int),
+    )
 
 
 def refine_by_phase(ch: Channel, profile: SpeedProfile, orders: ArrayLike) -> SpeedProfile:
@@ -390,7 +444,7 @@ def refine_by_phase(ch: Channel, profile: SpeedProfile, orders: ArrayLike) -> Sp
         raise SignalError(f"{sig.n_revs} revolutions are too few for phase refinement")
     spec = order_spectrum(sig, max_order=1.3 * o.max())
     snr = _band_snr(spec.orders, spec.amplitude, o, halves)
-    use = snr >= MIN_LINE_SNR
+    use = snr >= max(MIN_LINE_SNR, float(np.sort(snr)[-min(MAX_PHASE_LINES, snr.size)]))
     if not np.any(use):
         raise SignalError("no clean comb line inside the resampled band")
     n = sig.n_revs * spr
@@ -419,18 +473,46 @@ def _fused_angle_error(
     interfering sideband — is trusted less (one re-weighting step of iteratively
     re-weighted least squares).
     """
-    errors = np.empty((o.size, theta.size))
-    for k, (v, h) in enumerate(zip(o, half, strict=True)):
-        z = analytic_band(x, float(spr), (max(v - h, 0.0), v + h), linear=True)
-        phase = np.unwrap(np.angle(z) - 2 * np.pi * v * theta)
-        errors[k] = (phase - np.median(phase)) / (2 * np.pi * v)
+    at, errors = _line_phase_errors(x, spr, o, half)
     weights = snr * o**2
     if o.size > 2:
         total = weights @ errors
         others = (total[None, :] - weights[:, None] * errors) / (weights.sum() - weights)[:, None]
         spread = np.mean((errors - others) ** 2, axis=1)
         weights = 1.0 / np.maximum(spread, 1e-12 * np.max(spread) + 1e-300)
-    return np.asarray(weights @ errors / weights.sum(), dtype=np.float64)
+    fused = weights @ errors / weights.sum()
+    return np.asarray(np.interp(np.arange(theta.size), at, fused), dtype=np.float64)
+
+
+def _line_phase_errors(
+    x: FloatArray, spr: int, o: FloatArray, half: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Angle error (rev, zero median) of each line from its analytic phase, on a coarse grid.
+
+    One zero-padded FFT of the whole record (non-circular band-pass); each band [o − h, o + h]
+    is shifted to base band and inverse-transformed on a short grid (decimated analytic
+    signal, ≥ 4 samples per bandwidth), so every line costs a small FFT instead of a full one.
+    The phase deviation from 2π·o·θ, divided by 2π·o, estimates the angle error.
+    Returns the sample positions of the grid and the errors (lines × grid).
+    """
+    n = x.size
+    n_fft = sp_fft.next_fast_len(2 * n, real=True)
+    spectrum = sp_fft.rfft(x - x.mean(), n_fft)
+    per_order = n_fft / spr  # FFT bins per order
+    width = int(np.max(np.ceil(2 * half * per_order))) + 3
+    m = sp_fft.next_fast_len(max(32, 4 * width))
+    at = np.arange(math.ceil(n * m / n_fft)) * (n_fft / m)
+    errors = np.empty((o.size, at.size))
+    for k, (v, h) in enumerate(zip(o, half, strict=True)):
+        kc = round(v * per_order)
+        k0 = max(1, math.ceil((v - h) * per_order))
+        k1 = min(spectrum.size - 1, math.floor((v + h) * per_order))
+        base = np.zeros(m, dtype=np.complex128)
+        base[np.arange(k0, k1 + 1) - kc] = spectrum[k0 : k1 + 1]
+        z = sp_fft.ifft(base)[: at.size]
+        phase = np.unwrap(np.angle(z)) + 2 * np.pi * at * (kc / n_fft - v / spr)
+        errors[k] = (phase - np.median(phase)) / (2 * np.pi * v)
+    return at, errors
 
 
 def _corrected_profile(
@@ -478,14 +560,18 @@ def _band_snr(
 def tacholess_from_config(rec: Recording, cfg: GearboxConfig) -> SpeedProfile:
     """Vibration-based speed of the tacho's shaft (or the operating/input shaft).
 
-    Uses the first configured sensor present in ``rec``, the kinematic comb
-    (:func:`comb_orders`) and the ``[operating]`` rpm range (5–100 % of ``rpm_max`` when
-    ``rpm_min`` is below that).
+    Every configured sensor present in ``rec`` (at most :data:`MAX_SENSORS`, in config order)
+    is tried with its kinematic comb (:func:`comb_orders`: ring-sensor lines for
+    ``location = "ring"``, GMF harmonics otherwise) and the ``[operating]`` rpm range (5–100 %
+    of ``rpm_max`` when ``rpm_min`` is below that); the estimate with the highest quality is
+    returned (a dead or clipped sensor does not decide), stopping early at a quality of
+    :data:`GOOD_QUALITY`.
 
     Raises
     ------
     SignalError
-        Without a ``[gearbox]`` and ``[operating]`` section, or without a sensor channel.
+        Without a ``[gearbox]`` and ``[operating]`` section, without a sensor channel, or
+        when no sensor channel yields an estimate.
     """
     if cfg.gearbox is None or cfg.operating is None:
         raise SignalError(
@@ -496,13 +582,33 @@ def tacholess_from_config(rec: Recording, cfg: GearboxConfig) -> SpeedProfile:
     ref = ops.shaft or cfg.gearbox.input
     shaft = cfg.tacho.shaft if cfg.tacho is not None else ref
     ratio = abs(train.ratio(shaft, ref))
-    lo = max(ops.rpm_min, 0.05 * ops.rpm_max) * ratio
-    sensors = [s for s in cfg.sensors if s.channel in rec]
+    rpm = (max(ops.rpm_min, 0.05 * ops.rpm_max) * ratio, ops.rpm_max * ratio)
+    sensors = [s for s in cfg.sensors if s.channel in rec][:MAX_SENSORS]
     if not sensors:
         raise SignalError(f"no configured sensor channel in {rec.source or 'the recording'}")
-    orders, weights = comb_orders(train, shaft, ring_sensor=sensors[0].location == "ring")
-    prof = tacholess_profile(
-        rec[sensors[0].channel], orders, (lo, ops.rpm_max * ratio), shaft=shaft, weights=weights
-    )
-    log.info("speed from vibration of %s: confidence %.2f", shaft, prof.quality)
-    return prof
+    best: SpeedProfile | None = None
+    errors = []
+    for sensor in sensors:
+        try:
+            prof = _from_sensor(rec[sensor.channel], sensor.location, train, shaft, rpm)
+        except SignalError as err:
+            errors.append(f"{sensor.channel}: {err}")
+            continue
+        log.info("speed of %s from %s: quality %.2f", shaft, sensor.channel, prof.quality)
+        if best is None or prof.quality > best.quality:
+            best = prof
+        if best.quality >= GOOD_QUALITY:
+            break
+    if best is None:
+        raise SignalError("no sensor gives a speed from vibration: " + "; ".join(errors))
+    return best
+
+
+def _from_sensor(
+    ch: Channel, location: str, train: GearTrain, shaft: str, rpm: tuple[float, float]
+) -> SpeedProfile:
+    """Tacholess profile of ``shaft`` from one sensor with the comb of its location."""
+    gmf = train.orders(shaft)["gmf"] or 1.0
+    harmonics = comb_harmonics(gmf, rpm[1] / 60.0, ch.fs_hz)
+    orders, weights = comb_orders(train, shaft, ring_sensor=location == "ring", harmonics=harmonics)
+    return tacholess_profile(ch, orders, rpm, shaft=shaft, weights=weights)
