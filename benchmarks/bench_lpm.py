@@ -5,6 +5,8 @@ Cases: the study's 72-DOF back-to-back bench (3d) and a planar single set (18 DO
 ``numpy.linalg.solve`` every step (:func:`epicycle.models.integrate.newmark_direct`), run on a
 shorter span and extrapolated linearly in the number of steps.
 Targets: ≥ 10× real time (bench), ≥ 100× (planar set), ≥ 10× faster than the reference.
+Wall-clock times are reported with the process CPU time of the same calls: on a shared
+machine the wall clock also counts the waits for a core, the CPU time only the run's own work.
 """
 
 from __future__ import annotations
@@ -66,29 +68,34 @@ def _inputs(cfg: GearboxConfig, duration_s: float, variant: Variant, bench: bool
     return model, motion, k_grid, system, K
 
 
-def _integration_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
-    """Wall time of :func:`run_model` alone (the integration with its matrix set-up)."""
+def _integration_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> tuple[float, float]:
+    """Wall and CPU time of :func:`run_model` alone (the integration with its matrix set-up)."""
     with small_blas():
         model, motion, k_grid, system, K = _inputs(cfg, DURATION_S, variant, bench)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_model(model, motion, k_grid, system, K)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _simulate_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
-    """Wall time of the whole :func:`simulate` call a user makes."""
-    t0 = time.perf_counter()
+def _simulate_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> tuple[float, float]:
+    """Wall and CPU time of the whole :func:`simulate` call a user makes."""
+    t0, c0 = time.perf_counter(), time.process_time()
     simulate(
         cfg, fault="sun-crack", duration_s=DURATION_S, fs_hz=FS_HZ, speed_rpm=1498.5,
         variant=variant, bench=bench,
     )  # fmt: skip
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _best_median(times: list[float]) -> str:
     best, median = min(times), float(np.median(times))
     rtf = f"real-time factor best {DURATION_S / best:6.1f}x, median {DURATION_S / median:6.1f}x"
     return f"best {best:6.3f} s, median {median:6.3f} s ({rtf})"
+
+
+def _wall_cpu(times: list[tuple[float, float]]) -> str:
+    wall, cpu = [t[0] for t in times], [t[1] for t in times]
+    return f"{_best_median(wall)}\n    CPU time          {_best_median(cpu)}"
 
 
 def _reference_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
@@ -127,11 +134,13 @@ def main() -> None:
         integ = [_integration_time(cfg, variant, bench) for _ in range(REPEATS)]
         ref = _reference_time(cfg, variant, bench)
         print(f"{name}: {DURATION_S:g} s at {FS_HZ:g} Hz")
-        print(f"  simulate()          {_best_median(full)}")
-        print(f"  integration only    {_best_median(integ)}")
+        print(f"  simulate()          {_wall_cpu(full)}")
+        print(f"  integration only    {_wall_cpu(integ)}")
         print(f"  reference (solve)   {ref:7.3f} s  (extrapolated from {REFERENCE_S:g} s)")
-        ratio = f"integration {ref / min(integ):6.1f}x, simulate() {ref / min(full):6.1f}x"
+        best_full, best_integ = min(t[0] for t in full), min(t[0] for t in integ)
+        ratio = f"integration {ref / best_integ:6.1f}x, simulate() {ref / best_full:6.1f}x"
         print(f"  speed-up vs reference (best): {ratio}")
+    print(f"load average at the end (1, 5, 15 min): {os.getloadavg()}")
 
 
 if __name__ == "__main__":

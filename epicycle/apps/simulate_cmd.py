@@ -5,40 +5,49 @@
 Newton–Raphson Newmark). ``--defect`` gives a defect with physical sizes (syntax in
 :func:`epicycle.models.crack_spall.parse_defect`, e.g. ``crack:length_mm=5.7,angle_deg=70``);
 for the linear model it is turned into the equivalent stiffness drop by the tooth model.
+``--scenario S.toml`` reads the regime, fault and acquisition settings from a scenario file
+(:mod:`epicycle.models.scenario_file`); options given on the command line override its keys.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from epicycle.config import GearboxConfig, load_config
 from epicycle.core import Recording
 from epicycle.errors import ConfigError
 
+if TYPE_CHECKING:
+    from epicycle.models.scenario_file import ScenarioSpec
+
 log = logging.getLogger(__name__)
 
 REGIMES = ("stationary", "run-up", "run-down", "variable-load", "variable-speed")
 FAULTS = ("none", "planet-spall", "sun-crack", "ring-spall", "planet-spall+sun-crack")
+#: simulate()'s default load, N·m (the study's).
+DEFAULT_LOAD_NM = 300.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``simulate`` subcommand."""
     p = sub.add_parser("simulate", help="LPM simulation → recording file (format from extension)")
     p.add_argument("--config", required=True, help="gearbox config (TOML)")
-    p.add_argument("--regime", choices=REGIMES, default="stationary")
-    p.add_argument("--fault", choices=FAULTS, default="none")
-    p.add_argument("--severity", type=float, default=1.0, help="defect size (1 = the study's)")
+    p.add_argument("--scenario", default=None, help="scenario file (TOML [scenario] table)")
+    # defaults are None so that only the options given override the scenario file
+    p.add_argument("--regime", choices=REGIMES, default=None, help="default stationary")
+    p.add_argument("--fault", choices=FAULTS, default=None, help="default none")
+    p.add_argument("--severity", type=float, default=None, help="defect size (1 = the study's)")
     p.add_argument("--speed-rpm", type=float, default=None, help="input-member speed, rpm")
     p.add_argument("--rpm-from", type=float, default=None, help="ramp/saw-tooth start, rpm")
     p.add_argument("--rpm-to", type=float, default=None, help="ramp/saw-tooth end, rpm")
-    p.add_argument("--load-nm", type=float, default=300.0, help="load torque, N·m")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds")
-    p.add_argument("--fs", type=float, default=20480.0, help="sample rate, Hz")
+    p.add_argument("--load-nm", type=float, default=None, help="load torque, N·m (300)")
+    p.add_argument("--duration", type=float, default=None, help="seconds (10)")
+    p.add_argument("--fs", type=float, default=None, help="sample rate, Hz (20480)")
     p.add_argument("--seed", type=int, default=None, help="noise seed")
     p.add_argument("--snr-db", type=float, default=None, help="measurement noise SNR, dB")
-    p.add_argument("--tacho-joint-error-rev", type=float, default=0.0, help="tape-joint shift")
+    p.add_argument("--tacho-joint-error-rev", type=float, default=None, help="tape-joint shift")
     p.add_argument("--dof", choices=("planar", "3d", "torsional"), default=None)
     p.add_argument("--single-set", action="store_true", help="ignore [lpm.bench]")
     p.add_argument(
@@ -65,10 +74,29 @@ def run(args: argparse.Namespace) -> int:
     from epicycle.acquisition import write
 
     cfg = load_config(args.config)
-    rec = _simulate_nonlinear(cfg, args) if args.model == "nonlinear" else _simulate_lpm(cfg, args)
+    spec = scenario_of(args)
+    if args.model == "nonlinear":
+        rec = _simulate_nonlinear(cfg, args, spec)
+    else:
+        rec = _simulate_lpm(cfg, args, spec)
     write(rec, args.out)
     log.info("wrote %s (%d channels, %.1f s)", args.out, len(rec.channels), rec.duration_s)
     return 0
+
+
+def scenario_of(args: argparse.Namespace) -> ScenarioSpec:
+    """The ``--scenario`` file (or an empty one) with the explicit options replacing its keys."""
+    from epicycle.models.scenario_file import ScenarioSpec, load_scenario
+
+    path = getattr(args, "scenario", None)
+    spec = load_scenario(path) if path else ScenarioSpec()
+    return spec.merged(
+        regime=args.regime, fault=args.fault, severity=args.severity, speed_rpm=args.speed_rpm,
+        rpm_from=args.rpm_from, rpm_to=args.rpm_to, load_nm=args.load_nm,
+        duration_s=args.duration, fs_hz=args.fs, seed=args.seed, noise_snr_db=args.snr_db,
+        tacho_joint_error_rev=args.tacho_joint_error_rev, dof=args.dof,
+        bench=False if args.single_set else None,
+    )  # fmt: skip
 
 
 def _parsed_defect(args: argparse.Namespace) -> Any:
@@ -77,53 +105,44 @@ def _parsed_defect(args: argparse.Namespace) -> Any:
     return parse_defect(args.defect) if args.defect else None
 
 
-def _simulate_nonlinear(cfg: GearboxConfig, args: argparse.Namespace) -> Recording:
+def _simulate_nonlinear(
+    cfg: GearboxConfig, args: argparse.Namespace, spec: ScenarioSpec | None = None
+) -> Recording:
     from epicycle.models.nonlinear import simulate_nonlinear
 
-    if args.regime in ("run-up", "run-down") and args.rpm_to is not None:
+    spec = scenario_of(args) if spec is None else spec
+    if spec.load_points is not None or spec.speed_points is not None:
+        raise ConfigError("scenario.load_points", "the non-linear model takes no profiles")
+    if spec.regime in ("run-up", "run-down") and spec.rpm_to is not None:
         log.info("non-linear model: run-up to --speed-rpm (the motor model sets the ramp)")
+    kw = spec.simulate_kwargs()
     return simulate_nonlinear(
         cfg,
-        regime=args.regime,
-        fault=args.fault,
+        regime=kw.get("regime", "stationary"),
+        fault=kw.get("fault", "none"),
         defect=_parsed_defect(args),
-        speed_rpm=args.speed_rpm or args.rpm_to,
-        load_nm=args.load_nm,
-        duration_s=args.duration,
-        fs_hz=args.fs,
-        seed=args.seed,
-        noise_snr_db=args.snr_db,
+        speed_rpm=spec.speed_rpm or spec.rpm_to,
+        load_nm=kw.get("load_nm", DEFAULT_LOAD_NM),
+        duration_s=kw.get("duration_s", 10.0),
+        fs_hz=kw.get("fs_hz", 20480.0),
+        seed=spec.seed,
+        noise_snr_db=spec.noise_snr_db,
     )
 
 
-def _simulate_lpm(cfg: GearboxConfig, args: argparse.Namespace) -> Recording:
+def _simulate_lpm(
+    cfg: GearboxConfig, args: argparse.Namespace, spec: ScenarioSpec | None = None
+) -> Recording:
     from epicycle.models import simulate
 
-    defects = None
+    kw = (scenario_of(args) if spec is None else spec).simulate_kwargs()
     physical = _parsed_defect(args)
     if physical is not None:
-        defects = (_equivalent(cfg, physical, args),)
-    return simulate(
-        cfg,
-        regime=args.regime,
-        fault=args.fault,
-        severity=args.severity,
-        speed_rpm=args.speed_rpm,
-        rpm_from=args.rpm_from,
-        rpm_to=args.rpm_to,
-        load_nm=args.load_nm,
-        duration_s=args.duration,
-        fs_hz=args.fs,
-        seed=args.seed,
-        noise_snr_db=args.snr_db,
-        tacho_joint_error_rev=args.tacho_joint_error_rev,
-        variant=args.dof,
-        bench=False if args.single_set else None,
-        defects=defects,
-    )
+        kw["defects"] = (_equivalent(cfg, physical, args, kw.get("load_nm", DEFAULT_LOAD_NM)),)
+    return simulate(cfg, **kw)
 
 
-def _equivalent(cfg: GearboxConfig, physical: Any, args: argparse.Namespace) -> Any:
+def _equivalent(cfg: GearboxConfig, physical: Any, args: argparse.Namespace, load_nm: float) -> Any:
     """LPM stiffness drop of a physical defect at the run's mean mesh force."""
     from epicycle.models.physical_defects import equivalent_drop
 
@@ -133,7 +152,7 @@ def _equivalent(cfg: GearboxConfig, physical: Any, args: argparse.Namespace) -> 
     if not 1 <= args.planet <= n:
         raise ConfigError("--planet", f"must be between 1 and {n}, got {args.planet}")
     # fixed-ring torque shared by N planets on the ring's base radius
-    load_n = abs(args.load_nm) / (n * cfg.lpm.ring.radius_m)
+    load_n = abs(load_nm) / (n * cfg.lpm.ring.radius_m)
     eq = equivalent_drop(physical, cfg, load_n=max(load_n, 1.0), planet=args.planet - 1)
     log.info(
         "defect %s → LPM drop %.3f over %.0f %% of the contact (peak %.3f)",

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from epicycle.config import GearboxConfig
 from epicycle.errors import ModelError
 from epicycle.models.assembly import MeshInfo
-from epicycle.models.integrate import compiled
+from epicycle.models.kernels import compiled
 from epicycle.models.params import ModelParams, SetParams
 
 log = logging.getLogger(__name__)

@@ -9,6 +9,10 @@
 * ``variable-speed``: saw-tooth between ``rpm_from`` and ``rpm_to`` (default 500–1200 rpm)
   with period ``speed_period_s`` (rise over 90 %, fall back over 10 % of it), constant load.
 
+Any regime's load or speed can be replaced by a piecewise-linear profile through
+``(t_s, value)`` points (``load_points``, ``speed_points``; held constant before the first
+and after the last point), e.g. measured load steps or a random run-up.
+
 Speeds are those of the input member (rpm); loads are the torque on the fixed member (the
 study's load arm on the test ring), N·m.
 """
@@ -43,8 +47,14 @@ class Scenario:
 
     def input_angle_rev(self) -> FloatArray:
         """Input-member angle (revolutions) at ``times_s``, trapezoidal integral of the speed."""
-        steps = np.diff(self.times_s) * 0.5 * (self.rpm[1:] + self.rpm[:-1]) / 60.0
-        return np.concatenate(([0.0], np.cumsum(steps)))
+        steps = np.diff(self.times_s)
+        steps *= 0.5  # in place, the operations of diff·½·(rpm₀ + rpm₁)/60 in their order
+        steps *= self.rpm[1:] + self.rpm[:-1]
+        steps /= 60.0
+        out = np.empty(self.times_s.size)
+        out[:1] = 0.0
+        np.cumsum(steps, out=out[1:])
+        return out
 
 
 def _check(name: str, value: float | None, minimum: float = 0.0) -> None:
@@ -88,6 +98,29 @@ def _sawtooth(cycles: FloatArray) -> FloatArray:
     return np.where(phase < rise, phase / rise, (1.0 - phase) / SAWTOOTH_RETURN)
 
 
+Points = tuple[tuple[float, float], ...]
+"""(t_s, value) points of a piecewise-linear profile, times strictly increasing."""
+
+
+def profile(times_s: FloatArray, points: Points, key: str) -> FloatArray:
+    """Piecewise-linear profile through ``points`` at ``times_s``, constant outside them.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``key`` for no points, non-finite or negative values, or times that do not
+        increase strictly.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2) if len(points) else np.zeros((0, 2))
+    if pts.shape[0] == 0:
+        raise ConfigError(key, "needs at least one (t_s, value) point")
+    if not np.all(np.isfinite(pts)) or np.any(pts[:, 1] < 0):
+        raise ConfigError(key, "times and values must be finite and values ≥ 0")
+    if np.any(np.diff(pts[:, 0]) <= 0):
+        raise ConfigError(key, f"t_s must increase strictly, got {pts[:, 0].tolist()}")
+    return np.asarray(np.interp(times_s, pts[:, 0], pts[:, 1]), dtype=np.float64)
+
+
 def build_scenario(
     regime: str,
     times_s: FloatArray,
@@ -99,8 +132,12 @@ def build_scenario(
     default_rpm: float,
     load_period_s: float = 1.0,
     speed_period_s: float = 5.0,
+    load_points: Points | None = None,
+    speed_points: Points | None = None,
 ) -> Scenario:
     """Speed and load profiles of ``regime`` at ``times_s`` (module docstring).
+
+    ``load_points`` / ``speed_points`` replace the regime's load (N·m) / input speed (rpm).
 
     Raises
     ------
@@ -112,7 +149,33 @@ def build_scenario(
     for key, value in (("speed_rpm", speed_rpm), ("rpm_from", rpm_from), ("rpm_to", rpm_to)):
         _check(key, value)
     _check("load_nm", load_nm)
+    for key, period in (("load_period_s", load_period_s), ("speed_period_s", speed_period_s)):
+        if not math.isfinite(period) or period <= 0:
+            raise ConfigError(key, f"must be a positive number, got {period}")
+    rpm, load = _regime_profiles(
+        regime, np.asarray(times_s, dtype=float), speed_rpm, rpm_from, rpm_to, load_nm,
+        default_rpm, load_period_s, speed_period_s,
+    )  # fmt: skip
     t = np.asarray(times_s, dtype=float)
+    if load_points is not None:
+        load = profile(t, load_points, "load_points")
+    if speed_points is not None:
+        rpm = profile(t, speed_points, "speed_points")
+    return Scenario(regime, t, np.asarray(rpm, dtype=float), load)
+
+
+def _regime_profiles(
+    regime: str,
+    t: FloatArray,
+    speed_rpm: float | None,
+    rpm_from: float | None,
+    rpm_to: float | None,
+    load_nm: float,
+    default_rpm: float,
+    load_period_s: float,
+    speed_period_s: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Speed (rpm) and load (N·m) of the regime's built-in profiles."""
     rpm0 = default_rpm if speed_rpm is None else speed_rpm
     load = np.full(t.size, float(load_nm))
     if regime == "stationary":
@@ -126,4 +189,4 @@ def build_scenario(
         rpm = lo + (hi - lo) * _sawtooth(np.maximum(t, 0.0) / speed_period_s)
     else:
         rpm = _ramp_profile(regime, t, rpm0, rpm_from, rpm_to)
-    return Scenario(regime, t, np.asarray(rpm, dtype=float), load)
+    return np.asarray(rpm, dtype=np.float64), load

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from epicycle.models.integrate import compiled
+from epicycle.models.kernels import compiled
 
 FloatArray = NDArray[np.float64]
 
@@ -83,15 +83,31 @@ def _sensor_rows(
     per_load: FloatArray,
     planets: FloatArray,
     carrier: FloatArray,
+    cos_c: FloatArray,
+    sin_c: FloatArray,
+    offset: float,
     sensor_angle: float,
     gain: float,
     ring_acc: FloatArray,
     out: FloatArray,
 ) -> None:
-    """Compiled :func:`ring_sensor_channel`: window-weighted dynamic forces plus the rigid part."""
+    """Compiled :func:`ring_sensor_channel` without transcendental calls per sample.
+
+    With θ = carrier + ``offset`` and (``cos_c``, ``sin_c``) = (cos θ, sin θ), the rigid part
+    uses sin/cos(β − θ), β = sensor + offset, by the difference formulas, and each Hann lobe
+    cos(N·φ_j) = cos(Nθ + γ_j), γ_j = N·(α_j − β), with cos/sin(Nθ) by de Moivre (N − 1
+    complex products).
+    """
     n = planets.shape[0]
     half, turn = np.pi / n, 2 * np.pi
+    beta = sensor_angle + offset
+    cb, sb = np.cos(beta), np.sin(beta)
+    cg, sg = np.cos(n * (planets - beta)), np.sin(n * (planets - beta))
     for t in range(carrier.shape[0]):
+        c, s = cos_c[t], sin_c[t]
+        cn, sn = c, s
+        for _ in range(n - 1):
+            cn, sn = cn * c - sn * s, sn * c + cn * s
         acc = 0.0
         base = carrier[t] - sensor_angle + np.pi
         for j in range(n):
@@ -99,9 +115,9 @@ def _sensor_rows(
             phi = x - turn * np.floor(x / turn) - np.pi  # wrap_pi without a libm fmod
             if abs(phi) < half:
                 force = stiffness[t, j] * deflection[t, j] - load[t] * per_load[j]
-                acc += 0.5 * (1.0 + np.cos(n * phi)) * force
-        local = sensor_angle - carrier[t]
-        rigid = -ring_acc[t, 0] * np.sin(local) + ring_acc[t, 1] * np.cos(local) + ring_acc[t, 2]
+                acc += 0.5 * (1.0 + (cn * cg[j] - sn * sg[j])) * force
+        sin_local, cos_local = sb * c - cb * s, cb * c + sb * s
+        rigid = -ring_acc[t, 0] * sin_local + ring_acc[t, 1] * cos_local + ring_acc[t, 2]
         out[t] = acc * gain + rigid
 
 
@@ -117,6 +133,7 @@ def ring_sensor_channel(
     ring_pressure_angle_rad: float,
     ring_acceleration: FloatArray,
     *,
+    carrier_trig: tuple[FloatArray, FloatArray, float] | None = None,
     use_compiled: bool = True,
 ) -> FloatArray:
     """:func:`ring_sensor_acceleration` from the ring meshes and the ring body's motion, m/s².
@@ -126,27 +143,88 @@ def ring_sensor_channel(
     ``load_nm`` T removed). ``ring_acceleration`` (samples × 3) holds the ring centre's x, y
     and its rotation u (as a displacement at the pitch radius); the rigid tangential part at
     the sensor, local angle φ = sensor − carrier, is −a_x·sin φ + a_y·cos φ + a_u. One
-    compiled pass over the samples when numba is installed, else numpy.
+    compiled pass over the samples when numba is installed (:func:`_sensor_rows`, equal to
+    the numpy path to ≈ 1e-15), else numpy. ``carrier_trig`` = (cos θ, sin θ, o) of
+    θ = ``carrier_angle_rad`` + o, when the caller has them, spares computing cos and sin.
     """
-    kern = compiled(_sensor_rows) if use_compiled else None
-    if kern is None:
-        force = mesh_stiffness_n_per_m * mesh_deflection_m
-        force = force - load_nm[:, None] * np.asarray(static_force_n_per_nm)[None, :]
-        local = sensor_angle_rad - carrier_angle_rad
-        ax, ay, au = np.asarray(ring_acceleration).T
-        rigid = -ax * np.sin(local) + ay * np.cos(local) + au
-        return ring_sensor_acceleration(
-            force, planet_angles_rad, carrier_angle_rad, sensor_angle_rad,
-            ring_mass_kg, ring_pressure_angle_rad, rigid,
+    if use_compiled and compiled(_sensor_rows) is not None:
+        if carrier_trig is None:
+            carrier = np.asarray(carrier_angle_rad, dtype=float)
+            carrier_trig = (np.cos(carrier), np.sin(carrier), 0.0)
+        return _ring_sensor_trig(
+            mesh_stiffness_n_per_m, mesh_deflection_m, load_nm, static_force_n_per_nm,
+            planet_angles_rad, carrier_angle_rad, carrier_trig, sensor_angle_rad,
+            math.cos(ring_pressure_angle_rad) / ring_mass_kg, ring_acceleration,
         )  # fmt: skip
-    out = np.empty(carrier_angle_rad.shape[0])
-    kern(
-        np.asarray(mesh_stiffness_n_per_m, dtype=float), np.asarray(mesh_deflection_m, dtype=float),
-        np.asarray(load_nm, dtype=float), np.asarray(static_force_n_per_nm, dtype=float),
-        np.asarray(planet_angles_rad, dtype=float), np.asarray(carrier_angle_rad, dtype=float),
-        float(sensor_angle_rad), math.cos(ring_pressure_angle_rad) / ring_mass_kg,
-        np.asarray(ring_acceleration, dtype=float), out,
+    force = mesh_stiffness_n_per_m * mesh_deflection_m
+    force = force - load_nm[:, None] * np.asarray(static_force_n_per_nm)[None, :]
+    local = sensor_angle_rad - carrier_angle_rad
+    ax, ay, au = np.asarray(ring_acceleration).T
+    rigid = -ax * np.sin(local) + ay * np.cos(local) + au
+    return ring_sensor_acceleration(
+        force, planet_angles_rad, carrier_angle_rad, sensor_angle_rad,
+        ring_mass_kg, ring_pressure_angle_rad, rigid,
     )  # fmt: skip
+
+
+def _ring_sensor_trig(
+    stiffness: FloatArray,
+    deflection: FloatArray,
+    load_nm: FloatArray,
+    per_nm: FloatArray,
+    planets: FloatArray,
+    carrier: FloatArray,
+    trig: tuple[FloatArray, FloatArray, float],
+    sensor_angle_rad: float,
+    gain: float,
+    ring_acceleration: FloatArray,
+) -> FloatArray:
+    """The compiled :func:`_sensor_rows` pass of :func:`ring_sensor_channel`."""
+    kern = compiled(_sensor_rows)
+    assert kern is not None
+    out = np.empty(carrier.shape[0])
+    f64 = np.float64
+    kern(
+        np.asarray(stiffness, dtype=f64), np.asarray(deflection, dtype=f64),
+        np.asarray(load_nm, dtype=f64), np.asarray(per_nm, dtype=f64),
+        np.asarray(planets, dtype=f64), np.asarray(carrier, dtype=f64),
+        np.asarray(trig[0], dtype=f64), np.asarray(trig[1], dtype=f64), float(trig[2]),
+        float(sensor_angle_rad), gain, np.asarray(ring_acceleration, dtype=f64), out,
+    )  # fmt: skip
+    return out
+
+
+def _torque_rows(
+    stiffness: FloatArray, deflection: FloatArray, radius: float, out: FloatArray
+) -> None:
+    """Compiled :func:`mesh_torque`: Σ_j k_j·δ_j per sample, times the radius."""
+    for t in range(out.shape[0]):
+        acc = 0.0
+        for j in range(stiffness.shape[1]):
+            acc += stiffness[t, j] * deflection[t, j]
+        out[t] = acc * radius
+
+
+def mesh_torque(
+    mesh_stiffness_n_per_m: FloatArray,
+    mesh_deflection_m: FloatArray,
+    radius_m: float,
+    *,
+    use_compiled: bool = True,
+) -> FloatArray:
+    """Shaft torque (N·m) of the mesh forces k_j·δ_j (samples × meshes) acting at ``radius_m``.
+
+    The torque transducer of the study's sun shaft sees the sum of the sun–planet mesh forces
+    times the sun base radius (the static torque balance of the member; Lin & Parker 1999,
+    J. Vib. Acoust. 121). One compiled pass (strided views are read in place), else numpy.
+    """
+    kern = compiled(_torque_rows) if use_compiled else None
+    k = np.asarray(mesh_stiffness_n_per_m, dtype=np.float64)
+    d = np.asarray(mesh_deflection_m, dtype=np.float64)
+    if kern is None:
+        return np.asarray(np.einsum("ij,ij->i", k, d) * radius_m, dtype=np.float64)
+    out = np.empty(k.shape[0])
+    kern(k, d, float(radius_m), out)
     return out
 
 

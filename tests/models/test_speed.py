@@ -73,9 +73,14 @@ def test_smooth_laws_take_the_numpy_path() -> None:
     np.testing.assert_array_equal(fast, slow)
 
 
-@pytest.mark.parametrize("use_compiled", [True, False])
-def test_ring_sensor_channel_equals_a_sample_loop(use_compiled: bool) -> None:
-    """Window-weighted dynamic planet forces plus the rigid ring motion, against a plain loop."""
+@pytest.mark.parametrize(
+    ("use_compiled", "offset"), [(True, None), (False, None), (True, 0.0), (True, 0.7)]
+)
+def test_ring_sensor_channel_equals_a_sample_loop(use_compiled: bool, offset: float | None) -> None:
+    """Window-weighted dynamic planet forces plus the rigid ring motion, against a plain loop.
+
+    ``offset`` given: the compiled pass reads cos/sin of θ = carrier + offset (no sin/cos calls).
+    """
     rng = np.random.default_rng(4)
     n, planets = 400, np.radians([60.0, 180.0, 300.0])
     k = rng.uniform(3e8, 5e8, size=(n, 3))
@@ -84,9 +89,11 @@ def test_ring_sensor_channel_equals_a_sample_loop(use_compiled: bool) -> None:
     carrier = np.linspace(-1.0, 9.0, n)
     ring = rng.normal(size=(n, 3))
     angle, mass, alpha = 1.3, 28.1, 0.43
+    theta = carrier + (offset or 0.0)
+    trig = None if offset is None else (np.cos(theta), np.sin(theta), offset)
     got = ring_sensor_channel(
         k[:, ::1], delta, load, per_nm, planets, carrier, angle, mass, alpha, ring,
-        use_compiled=use_compiled,
+        carrier_trig=trig, use_compiled=use_compiled,
     )  # fmt: skip
     want = np.zeros(n)
     for t in range(n):
@@ -109,11 +116,11 @@ def _python(fn: Any) -> Any:
 @pytest.mark.parametrize("interpreted", [True, False])
 def test_batched_ldl_equals_numpy_solve_and_flags_indefinite_matrices(interpreted: bool) -> None:
     """Factors of H_t = S⁻¹ + diag(d_t) for a batch of steps, then one solve per step."""
-    import epicycle.models.integrate as integrate
+    import epicycle.models.kernels as kernels
 
     if not interpreted and kernel("modal") is None:
         pytest.skip("numba is not installed")
-    factor, apply = integrate._ldl_factor_steps, integrate._ldl_apply
+    factor, apply = kernels._ldl_factor_steps, kernels._ldl_apply
     if interpreted:
         factor, apply = _python(factor), _python(apply)
     rng = np.random.default_rng(3)
@@ -205,3 +212,46 @@ def test_compiled_tacho_equals_numpy_pulses(
     slow = tacho_pulses(angle, ppr, use_compiled=False, **kw)  # type: ignore[arg-type]
     np.testing.assert_array_equal(fast, slow)
     assert 0.3 < fast.mean() / 5.0 < 0.7  # pulses, not a constant
+
+
+@pytest.mark.parametrize("use_compiled", [True, False])
+def test_mesh_torque_equals_a_sample_loop(use_compiled: bool) -> None:
+    """Σ_j k_j·δ_j·r on strided views (the sun columns of the stiffness grid)."""
+    from epicycle.models.sensor import mesh_torque
+
+    rng = np.random.default_rng(8)
+    k, delta = rng.uniform(3e8, 5e8, size=(300, 6)), rng.normal(2e-6, 1e-7, size=(300, 6))
+    got = mesh_torque(k[:, ::2], delta[:, 1::2], 0.0307, use_compiled=use_compiled)
+    want = [sum(k[t, 2 * j] * delta[t, 2 * j + 1] for j in range(3)) * 0.0307 for t in range(300)]
+    np.testing.assert_allclose(got, want, rtol=1e-13)
+
+
+@pytest.mark.parametrize("block_steps", [100, 8192])
+def test_modal_kernel_across_blocks_equals_direct_newmark(block_steps: int) -> None:
+    """The modal kernel called in blocks (state carried, LDLᵀ batches cut mid-block) and read
+    through spring-deflection rows = the per-step full solve."""
+    from epicycle.models.integrate import newmark_direct
+
+    system, kw, gains = _lpm_problem("planar", False)
+    dt = kw["dt_s"]
+    fast = newmark(system, force_gains=gains, block_steps=block_steps, **kw)
+    q, acc = newmark_direct(
+        system, dt_s=dt, n_steps=kw["n_steps"], q0=kw["q0"], v0=kw["v0"],
+        stiffness=lambda t: kw["stiffness"][np.rint(t / dt).astype(int) - 1],
+        force_shapes=kw["force_shapes"], force_gains=lambda t: gains[np.rint(t / dt).astype(int)],
+    )  # fmt: skip
+    want_d, want_a = q @ kw["disp_outputs"].T, acc @ kw["acc_outputs"].T
+    np.testing.assert_allclose(fast.displacement, want_d, rtol=0, atol=1e-9 * np.abs(want_d).max())
+    np.testing.assert_allclose(fast.acceleration, want_a, rtol=0, atol=1e-9 * np.abs(want_a).max())
+    assert np.ptp(fast.displacement[:, 0]) > 1e-3 * np.abs(fast.displacement[:, 0]).max()
+
+
+def test_motion_after_keeps_the_computed_carrier_trig() -> None:
+    _, _, motion, _ = _lpm("planar", False, "run-up", 300)
+    cos = motion.carrier_cos
+    cut = motion.after(10)
+    assert np.shares_memory(cut.__dict__["carrier_cos"], cos)  # kept, not recomputed
+    assert "carrier_sin" not in cut.__dict__
+    np.testing.assert_array_equal(cut.carrier_cos, cos[10:])
+    np.testing.assert_array_equal(cut.carrier_sin, np.sin(motion.carrier_rad[10:]))
+    np.testing.assert_array_equal(cut.mesh_cycles, motion.mesh_cycles[10:])
