@@ -385,7 +385,7 @@ def _check_overlap(gb: GearboxSection) -> None:
         )
 
 
-def _format_validation_error(err: ValidationError) -> tuple[str, str]:
+def format_validation_error(err: ValidationError) -> tuple[str, str]:
     first = err.errors()[0]
     loc = [str(p) for p in first["loc"]]
     msg = first["msg"]
@@ -414,7 +414,7 @@ def config_from_dict(data: Mapping[str, Any], source: str = "") -> GearboxConfig
     try:
         return GearboxConfig.model_validate(dict(data))
     except ValidationError as err:
-        key, msg = _format_validation_error(err)
+        key, msg = format_validation_error(err)
         where = f"{source}: " if source else ""
         raise ConfigError(key, f"{where}{msg}") from err
 
@@ -427,13 +427,23 @@ def load_config(path: str | Path) -> GearboxConfig:
     ConfigError
         If the file is missing, is not TOML, or fails validation (message names the key).
     """
+    return config_from_dict(read_toml(path, "config"), source=str(path))
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """The table of a TOML file; ``what`` names the file's role in error messages.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or unreadable, or is not TOML.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as err:
-        raise ConfigError("", f"{p}: cannot read config ({err.strerror})") from err
+        raise ConfigError("", f"{p}: cannot read {what} ({err.strerror})") from err
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError("", f"{p}: not valid TOML ({err})") from err
-    return config_from_dict(data, source=str(p))

@@ -34,14 +34,13 @@ random run-up. Unknown keys and bad values are rejected with the dotted key and 
 from __future__ import annotations
 
 import itertools
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from epicycle.config import _format_validation_error
+from epicycle.config import format_validation_error, read_toml
 from epicycle.errors import ConfigError
 
 Regime = Literal["stationary", "run-up", "run-down", "variable-load", "variable-speed"]
@@ -143,7 +142,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "") -> ScenarioSpe
     try:
         return _ScenarioFile.model_validate(dict(data)).scenario
     except ValidationError as err:
-        key, msg = _format_validation_error(err)
+        key, msg = format_validation_error(err)
         where = f"{source}: " if source else ""
         raise ConfigError(key, f"{where}{msg}") from err
 
@@ -157,13 +156,4 @@ def load_scenario(path: str | Path) -> ScenarioSpec:
         If the file is missing, is not TOML, or fails validation (the message names the key
         and the file).
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError("", f"{p}: cannot read scenario ({err.strerror})") from err
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError("", f"{p}: not valid TOML ({err})") from err
-    return scenario_from_dict(data, source=str(p))
+    return scenario_from_dict(read_toml(path, "scenario"), source=str(path))
