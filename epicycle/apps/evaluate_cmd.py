@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--duration-s",
         type=float,
         default=8.0,
-        help="simulated seconds per case (lengthened, up to 4×, to hold 3 windows)",
+        help="simulated seconds per case (lengthened, up to 8×, to hold 3 windows)",
     )
     p.add_argument("--fs-hz", type=float, default=20480.0, help="simulated sample rate, Hz")
     p.add_argument(

@@ -414,10 +414,15 @@ def case_duration_s(
     duration_s: float,
     window_revs: int | None,
     min_windows: int = 3,
-    max_factor: float = 4.0,
+    max_factor: float = 8.0,
 ) -> float:
     """Simulated length giving at least ``min_windows`` windows of ``window_revs`` carrier
-    revolutions at the case's (mean) speed, within ``max_factor`` × ``duration_s``."""
+    revolutions at the case's (mean) speed, within ``max_factor`` × ``duration_s``.
+
+    Three windows let k-of-n persistence (2 of 3 by default) act at all; with a cap of 4× the
+    8 s default, cases below ~450 rpm held a single 24-revolution window and were missed
+    whatever their evidence (LPM bench, 25 fresh cases per fault).
+    """
     if cfg.gearbox is None or window_revs is None:
         return duration_s
     from epicycle.kinematics import GearTrain
@@ -520,7 +525,7 @@ class MonteCarloSettings:
 
     ``window_revs`` is the indicator window in carrier revolutions; ``None`` takes whole planet
     hunting periods (:func:`epicycle.pipeline.windows.default_window_revs`). ``duration_s`` is
-    lengthened per case, up to 4×, to hold three windows (:func:`case_duration_s`).
+    lengthened per case, up to 8×, to hold three windows (:func:`case_duration_s`).
     """
 
     runs: int = 80

@@ -254,3 +254,17 @@ def test_evaluate_reports_and_checks_the_defect_model(
                 extract=loss_extract,
             )
         assert ("defect model" in caplog.text) is warned
+
+
+def test_case_duration_holds_three_windows_within_the_cap(bench_config: GearboxConfig) -> None:
+    """Three 24-revolution windows at the case's carrier speed, capped at 8× the request."""
+    from epicycle.kinematics import GearTrain
+    from epicycle.rules.montecarlo import case_duration_s
+
+    ratio = abs(GearTrain.from_config(bench_config).ratio("carrier"))
+    fast = Case(0, 1, "stationary", "none", 0.0, 300.0, speed_rpm=1200.0)
+    needed = (3 * 24 + 1) / (ratio * 1200.0 / 60.0)
+    assert case_duration_s(bench_config, fast, 8.0, 24) == pytest.approx(needed)
+    slow = Case(0, 1, "stationary", "none", 0.0, 300.0, speed_rpm=100.0)
+    assert case_duration_s(bench_config, slow, 8.0, 24) == 64.0
+    assert case_duration_s(bench_config, fast, 8.0, None) == 8.0
