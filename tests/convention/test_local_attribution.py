@@ -1,0 +1,57 @@
+"""The local-path planet averages name the spalled planet on the LPM bench, both planet sets.
+
+The LPM ring sensor hears the planets through their pass windows and through the ring's
+rigid-body motion, which spreads a spall over the neighbours' windowed averages (see
+``test_sensor_angle.test_planet_spall_is_attributed_to_its_planet`` for the margin that
+leaves). One planet hunting period (24 carrier revolutions) is averaged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from epicycle.models import simulate
+from epicycle.models.defects import ToothDefect
+from epicycle.pipeline import evidence as ev
+from epicycle.pipeline.indicators import PlanetaryContext, carrier_windows
+from epicycle.pipeline.local_separation import local_planet_averages
+from epicycle.pipeline.resample import order_track
+from epicycle.pipeline.speed import speed_profile
+from epicycle.pipeline.windows import default_window_revs
+from tests.convention import FS_HZ, LOAD_NM, REACTION_SET, SPEED_RPM, TEST_SET, bench_with
+
+#: Long enough for one 24-revolution window at 1500 rpm of the sun (4.94 carrier rev/s).
+DURATION_S = 5.2
+
+
+@pytest.mark.parametrize(("beta", "angles"), [(90.0, TEST_SET), (300.0, REACTION_SET)])
+@pytest.mark.parametrize("planet", [1, 2, 3])
+def test_local_evidence_names_the_spalled_planet(
+    beta: float, angles: tuple[float, ...], planet: int
+) -> None:
+    cfg = bench_with(beta, angles)
+    rec = simulate(
+        cfg,
+        defects=(ToothDefect("planet-spall", 0.5, 0.3, planet=planet - 1),),
+        speed_rpm=SPEED_RPM,
+        load_nm=LOAD_NM,
+        duration_s=DURATION_S,
+        fs_hz=FS_HZ,
+    )
+    ctx = PlanetaryContext.from_config(cfg, "acc_ring")
+    ang = order_track(
+        rec,
+        speed_profile(rec, cfg),
+        channel="acc_ring",
+        shaft="carrier",
+        samples_per_rev=ctx.samples_per_rev,
+        max_order=ctx.max_order,
+        train=ctx.train,
+    )
+    (win,) = carrier_windows(ang, default_window_revs(cfg))
+    local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
+    db = np.array([ev.planet_fault_db(a, ctx.stage) for a in local])
+    others = np.delete(db, planet - 1)
+    assert int(np.argmax(db)) == planet - 1, db
+    assert db[planet - 1] > others.max() + 2.0, db
