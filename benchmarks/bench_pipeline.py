@@ -6,13 +6,19 @@ accelerometer at 25.6 kHz. Target: ≥ 500× real time on one core. The referenc
 recording's own duration (real time) measured in the same run; the planet-separation kernel is
 also timed against the obviously-correct per-sample loop of the tests on a short piece.
 
-Run: ``python -m benchmarks bench_pipeline``.
+Each stage is timed as the smallest CPU time of :data:`REPEATS` calls, every call of the
+order tracking on a fresh ``SpeedProfile`` (so the cached inverse interpolator is paid once per
+pass, as in one run of the chain); the 1-minute load average is printed next to the numbers.
+
+Run: ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python -m benchmarks
+bench_pipeline``.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -20,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from epicycle.config import load_config
-from epicycle.core import AngleSignal, Channel, Recording
+from epicycle.core import AngleSignal, Channel, Recording, SpeedProfile
 from epicycle.kinematics import GearTrain
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "cantabria_b2b.toml"
@@ -74,12 +80,41 @@ def _slow_planet_bin_loop(sig: AngleSignal, q: int, beta_deg: float) -> None:
         wsum[b] += w
 
 
+#: Repetitions of each stage; the smallest CPU time is kept (on a shared machine the other
+#: processes only ever add time, through cache and memory-bandwidth contention).
+REPEATS = 7
+
+
 def _best_of(repeats: int, fn: Callable[[], object]) -> float:
     """Smallest CPU time of ``repeats`` calls, s (the machine is shared: CPU, not wall time)."""
     best = math.inf
     for _ in range(repeats):
         t = time.process_time()
         fn()
+        best = min(best, time.process_time() - t)
+    return best
+
+
+def _best_with_fresh(
+    repeats: int, speed: SpeedProfile, fn: Callable[[SpeedProfile], object]
+) -> float:
+    """:func:`_best_of` with a new copy of ``speed`` per call, made outside the timing.
+
+    ``SpeedProfile`` keeps its inverse interpolator once built; a copy per call makes every
+    repetition pay for it, as one pass of the chain does.
+    """
+    best = math.inf
+    for _ in range(repeats):
+        fresh = SpeedProfile(
+            speed.shaft,
+            speed.times_s,
+            speed.angle_rev,
+            speed.source,
+            speed.quality,
+            speed.pulse_flags,
+        )
+        t = time.process_time()
+        fn(fresh)
         best = min(best, time.process_time() - t)
     return best
 
@@ -99,20 +134,27 @@ def main() -> None:
     speed = speed_profile(rec, cfg)
     ang, _, ctx = track_carrier(rec, cfg, speed, "acc_ring")
     table = indicators(rec, cfg, window_revs=16, speed=speed)
+    load_before = os.getloadavg()[0]
+    r = REPEATS
     stages = {
-        "speed (tacho)": _best_of(3, lambda: speed_profile(rec, cfg)),
-        "resample (order tracking)": _best_of(
-            3, lambda: track_carrier(rec, cfg, speed, "acc_ring")
+        "speed (tacho)": _best_of(r, lambda: speed_profile(rec, cfg)),
+        "resample (order tracking)": _best_with_fresh(
+            r, speed, lambda sp: track_carrier(rec, cfg, sp, "acc_ring")
         ),
-        "indicators incl. resample": _best_of(
-            3, lambda: indicators(rec, cfg, window_revs=16, speed=speed)
+        "indicators incl. resample": _best_with_fresh(
+            r, speed, lambda sp: indicators(rec, cfg, window_revs=16, speed=sp)
         ),
-        "order map": _best_of(3, lambda: order_map(ang, revs_per_frame=8, max_order=ctx.max_order)),
+        "order map": _best_of(r, lambda: order_map(ang, revs_per_frame=8, max_order=ctx.max_order)),
     }
+    load_after = os.getloadavg()[0]
     total = stages["speed (tacho)"] + stages["indicators incl. resample"] + stages["order map"]
     mine = stages["indicators incl. resample"] - stages["resample (order tracking)"]
 
     print(f"recording: {DURATION_S:.0f} s run-up, 1 accelerometer at {FS_HZ:.0f} Hz + tacho")
+    print(
+        f"load average (1 min) {load_before:.2f} before, {load_after:.2f} after, on "
+        f"{os.cpu_count()} cores; best of {REPEATS} CPU times per stage"
+    )
     print(f"windows: {len(table)} of 16 carrier revs; order map {len(ang.samples)} samples")
     for name, sec in stages.items():
         print(f"  {name:<40s} {sec * 1e3:8.1f} ms CPU")

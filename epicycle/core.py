@@ -12,6 +12,7 @@ ranges it does not have in ``gaps``; those samples are NaN and every other sampl
 from __future__ import annotations
 
 import datetime as _dt
+import threading
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
@@ -414,6 +415,10 @@ class SpeedProfile:
     quality: float = 1.0
     pulse_flags: NDArray[np.int_] = field(default_factory=lambda: np.zeros(0, dtype=int))
     _interp: Any = field(default=None, init=False, repr=False)
+    _inverse_interp: Any = field(default=None, init=False, repr=False)
+    # not a field (no annotation): one lock for the class, none on instances, which are
+    # pickled to dask workers
+    _inverse_lock = threading.Lock()
 
     def __post_init__(self) -> None:
         from scipy.interpolate import PchipInterpolator
@@ -447,13 +452,25 @@ class SpeedProfile:
     def time_at(self, angle_rev: ArrayLike) -> FloatArray:
         """Inverse map: time (s) at which the shaft reaches ``angle_rev`` revolutions.
 
-        Monotone interpolation of the knots with the axes swapped; exact at the knots.
+        Monotone interpolation of the knots with the axes swapped; exact at the knots. The
+        inverse interpolator is built on first use and kept (the object is immutable).
         """
-        from scipy.interpolate import PchipInterpolator
+        return np.asarray(self._inverse()(np.asarray(angle_rev, dtype=float)), dtype=np.float64)
 
-        keep = np.concatenate(([True], np.diff(self.angle_rev) > 0))
-        inverse = PchipInterpolator(self.angle_rev[keep], self.times_s[keep], extrapolate=True)
-        return np.asarray(inverse(np.asarray(angle_rev, dtype=float)), dtype=np.float64)
+    def _inverse(self) -> Any:
+        # double-checked locking: built once even with concurrent callers
+        inverse = self._inverse_interp
+        if inverse is None:
+            with self._inverse_lock:
+                inverse = self._inverse_interp
+                if inverse is None:
+                    from scipy.interpolate import PchipInterpolator
+
+                    keep = np.concatenate(([True], np.diff(self.angle_rev) > 0))
+                    a, t = self.angle_rev[keep], self.times_s[keep]
+                    inverse = PchipInterpolator(a, t, extrapolate=True)
+                    object.__setattr__(self, "_inverse_interp", inverse)
+        return inverse
 
     @property
     def t_start_s(self) -> float:

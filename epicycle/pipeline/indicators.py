@@ -35,6 +35,11 @@ Column names are stable snake_case:
   ``t_end_s``.
 
 NA4/NB4 use a running baseline over the windows so far, in time order (Zakrajsek et al. 1993).
+
+Computation: the averages are formed window by window (:mod:`.tsa`); the statistics and gear
+metrics of each gear are then computed over all windows at once, one row per average (the
+row-wise forms of :mod:`.metrics`, one FFT over all rows), with the running baselines updated
+row by row. :func:`window_row` (the streaming form) is the same code on one window.
 """
 
 from __future__ import annotations
@@ -54,7 +59,7 @@ from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
 from epicycle.pipeline import tsa
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
-from epicycle.pipeline.residual import OrderModel, SignalSet, decompose
+from epicycle.pipeline.residual import OrderModel, SignalSet, decompose_rows
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -154,52 +159,89 @@ class IndicatorState:
         )
 
 
-# --------------------------------------------------------------------------- one average
+# --------------------------------------------------------------------------- averages
 
 
-def _gear_metrics(sigs: SignalSet, prefix: str, state: IndicatorState) -> dict[str, float]:
+def _signal_columns(sigs: SignalSet) -> dict[str, FloatArray]:
+    """State-free columns of row-wise signals (named as for the carrier, prefix ``tsa``)."""
     m = sigs.model
-    res_var = mt.residual_variance(sigs.residual)
-    base = state.baseline(f"{prefix}_residual")
-    running = base.update(res_var)
-    env = mt.nb4_envelope(sigs.tsa, m.mesh_order)
-    env_running = state.baseline(f"{prefix}_envelope").update(mt.residual_variance(env))
+    out = mt.row_statistics(sigs.tsa, "tsa")
+    out.update(mt.row_statistics(sigs.residual, "residual"))
+    out.update(mt.row_statistics(sigs.difference, "difference"))
+    moments = mt.row_normalised_moments(sigs.difference, (4, 6, 8))
+    out["tsa_fm0"] = mt.row_fm0(
+        sigs.tsa,
+        m.mesh_order,
+        sideband_step=m.sideband_step,
+        n_sidebands=m.n_regular_sidebands,
+        spectrum=sigs.spectrum,
+    )
+    out.update(tsa_fm4=moments[4], tsa_m6a=moments[6], tsa_m8a=moments[8])
+    return out
+
+
+def _baseline_columns(
+    sigs: SignalSet, prefixes: list[str], state: IndicatorState
+) -> dict[str, FloatArray]:
+    """NA4, NA4*, NB4 of each row; the running baselines are updated row by row, in order."""
+    res_var = mt.row_central_moments(sigs.residual, (2,))[2]
+    env = mt.row_nb4_envelope(sigs.tsa, sigs.model.mesh_order)
+    env_var = mt.row_central_moments(env, (2,))[2]
+    running, star, env_running = (np.empty(len(prefixes)) for _ in range(3))
+    for i, prefix in enumerate(prefixes):
+        base = state.baseline(f"{prefix}_residual")
+        running[i] = base.update(float(res_var[i]))
+        star[i] = base.star_variance
+        env_running[i] = state.baseline(f"{prefix}_envelope").update(float(env_var[i]))
     return {
-        f"{prefix}_fm0": mt.fm0(
-            sigs.tsa, m.mesh_order, sideband_step=m.sideband_step, n_sidebands=m.n_regular_sidebands
-        ),
-        f"{prefix}_fm4": mt.fm4(sigs.difference),
-        f"{prefix}_m6a": mt.m6a(sigs.difference),
-        f"{prefix}_m8a": mt.m8a(sigs.difference),
-        f"{prefix}_na4": mt.na4(sigs.residual, running),
-        f"{prefix}_na4_star": mt.na4(sigs.residual, base.star_variance),
-        f"{prefix}_nb4": mt.nb4(env, env_running),
-        f"{prefix}_energy_ratio": mt.energy_ratio(sigs.difference, sigs.regular),
-        f"{prefix}_sideband_level_factor": mt.sideband_level_factor(
-            sigs.tsa, m.mesh_order, m.sideband_step
-        ),
-        f"{prefix}_sideband_index": mt.sideband_index(sigs.tsa, m.mesh_order, m.sideband_step),
+        "tsa_na4": mt.row_na4(sigs.residual, running),
+        "tsa_na4_star": mt.row_na4(sigs.residual, star),
+        "tsa_nb4": mt.row_na4(env, env_running),
     }
 
 
-def average_columns(
-    avg: tsa.SyncAverage, model: OrderModel, prefix: str, state: IndicatorState
-) -> dict[str, float]:
-    """Statistics of TSA/residual/difference, gear metrics and averaging quality of one average.
+def _column_name(key: str, prefix: str) -> str:
+    """``tsa_*`` → ``{prefix}_*``, ``residual_*`` → ``{prefix}_residual_*`` (same for
+    ``difference_*``); the carrier (prefix ``tsa``) keeps the keys."""
+    if prefix == "tsa":
+        return key
+    return prefix + key[3:] if key.startswith("tsa_") else f"{prefix}_{key}"
 
-    ``prefix`` ``"tsa"`` names the carrier columns ``tsa_*``, ``residual_*``, ``difference_*``;
-    any other prefix gives ``{prefix}_*``, ``{prefix}_residual_*``, ``{prefix}_difference_*``.
+
+def average_rows(
+    avgs: list[tsa.SyncAverage], model: OrderModel, prefixes: list[str], state: IndicatorState
+) -> list[dict[str, float]]:
+    """Statistics of TSA/residual/difference, gear metrics and averaging quality per average.
+
+    ``avgs`` are equally long averages in time order (e.g. one gear's average in successive
+    windows), ``prefixes`` name each one's columns: ``"tsa"`` gives the carrier columns
+    ``tsa_*``, ``residual_*``, ``difference_*``; any other prefix ``{prefix}_*``,
+    ``{prefix}_residual_*``, ``{prefix}_difference_*``. Every metric is computed for all rows
+    at once (:mod:`.metrics` row-wise forms); the NA4/NB4 baselines in ``state`` are updated
+    row by row, so the result equals one call per average in the same order.
     """
-    sigs = decompose(avg, model)
-    head = "" if prefix == "tsa" else f"{prefix}_"
-    out = mt.statistics(sigs.tsa, prefix)
-    out.update(mt.statistics(sigs.residual, f"{head}residual"))
-    out.update(mt.statistics(sigs.difference, f"{head}difference"))
-    out.update(_gear_metrics(sigs, prefix, state))
-    out[f"{prefix}_n_averages"] = avg.n_averages
-    out[f"{prefix}_noise_rms"] = avg.noise_rms
-    out[f"{prefix}_coverage"] = avg.coverage
-    return out
+    sizes = {a.samples.size for a in avgs}
+    if len(sizes) != 1 or len(prefixes) != len(avgs):
+        raise SignalError(
+            f"average_rows: needs one prefix per average and averages of one length, got "
+            f"{len(avgs)} averages of {sorted(sizes)} samples and {len(prefixes)} prefixes"
+        )
+    sigs = decompose_rows(np.stack([a.samples for a in avgs]), model)
+    cols = _signal_columns(sigs)
+    cols.update(_baseline_columns(sigs, prefixes, state))
+    m = model
+    slf, si = mt.row_sidebands(sigs.tsa, m.mesh_order, m.sideband_step, sigs.spectrum)
+    cols["tsa_energy_ratio"] = mt.row_energy_ratio(sigs.difference, sigs.regular)
+    cols.update(tsa_sideband_level_factor=slf, tsa_sideband_index=si)
+    cols["tsa_n_averages"] = np.array([a.n_averages for a in avgs], dtype=np.float64)
+    cols["tsa_noise_rms"] = np.array([a.noise_rms for a in avgs], dtype=np.float64)
+    cols["tsa_coverage"] = np.array([a.coverage for a in avgs], dtype=np.float64)
+    values = np.stack(list(cols.values()), axis=1).tolist()
+    names: dict[str, list[str]] = {}
+    for p in prefixes:
+        if p not in names:
+            names[p] = [_column_name(k, p) for k in cols]
+    return [dict(zip(names[p], row, strict=True)) for p, row in zip(prefixes, values, strict=True)]
 
 
 # --------------------------------------------------------------------------- one window
@@ -260,6 +302,103 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
         )
 
 
+@dataclass(frozen=True, eq=False)
+class _WindowAverages:
+    """The averages of one window and their evidence columns (:func:`_window_averages`)."""
+
+    carrier: tsa.SyncAverage
+    planets: list[tsa.SyncAverage]
+    sun: tsa.SyncAverage
+    planet_fault_db: list[float]
+    sun_fault_db: float
+    tail: dict[str, float]
+
+
+def _window_averages(
+    win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState
+) -> _WindowAverages:
+    """Carrier TSA, separated planet and sun averages and the evidence of one window."""
+    st = ctx.stage
+    carrier = tsa.carrier_tsa(win, st)
+    phase = tsa.planet_pass_phase(carrier, st)
+    beta = _sensor_angle(phase, ctx, state)
+    planets, sun = tsa.separate(win, st, beta, ctx.settings)
+    tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
+    if win.n_revs >= 4:
+        tail.update(ev.spectral_evidence_db(win, carrier, st))
+    else:
+        keys = ("sun_env_db", "planet_env_db", "sun_sideband_db", "planet_sideband_db")
+        tail.update(dict.fromkeys(keys, float("nan")))
+    tail["n_carrier_revs"] = float(win.n_revs)
+    tail["sensor_angle_deg"] = beta
+    tail["sensor_angle_estimated_deg"] = phase.sensor_angle_deg
+    tail["planet_pass_modulation"] = phase.modulation
+    return _WindowAverages(
+        carrier=carrier,
+        planets=planets,
+        sun=sun,
+        planet_fault_db=[ev.planet_fault_db(avg, st) for avg in planets],
+        sun_fault_db=ev.sun_fault_db(sun, st),
+        tail=tail,
+    )
+
+
+def _indicator_rows(
+    parts: list[_WindowAverages], ctx: PlanetaryContext, state: IndicatorState
+) -> list[dict[str, float]]:
+    """The indicator columns of windows whose averages are ``parts`` (in time order)."""
+    if not parts:
+        return []
+    st = ctx.stage
+    carrier = average_rows(
+        [p.carrier for p in parts], ctx.carrier_model(), ["tsa"] * len(parts), state
+    )
+    flat = [avg for p in parts for avg in p.planets]
+    planets = average_rows(flat, OrderModel(st.planet_teeth), [a.name for a in flat], state)
+    suns = average_rows(
+        [p.sun for p in parts], OrderModel(st.sun_teeth), ["sun"] * len(parts), state
+    )
+    rows = []
+    n = st.n_planets
+    for i, part in enumerate(parts):
+        row = carrier[i]
+        for k, avg in enumerate(part.planets):
+            row.update(planets[i * n + k])
+            row[f"{avg.name}_fault_db"] = part.planet_fault_db[k]
+        row.update(suns[i])
+        row["sun_fault_db"] = part.sun_fault_db
+        row.update(part.tail)
+        rows.append(row)
+    return rows
+
+
+#: Windows whose gear metrics are computed together: bounds the memory on long records (the
+#: averages of a batch are held at once), well above where the vectorisation gain saturates.
+WINDOW_BATCH = 32
+
+
+def windows_indicators(
+    wins: list[AngleSignal], ctx: PlanetaryContext, state: IndicatorState
+) -> list[dict[str, float]]:
+    """All angle-domain indicators of windows of whole carrier revolutions, in time order.
+
+    The averages are formed window by window (:mod:`.tsa`), then every gear metric is
+    computed once over the averages of a gear in a batch of up to :data:`WINDOW_BATCH`
+    windows (:func:`average_rows`). Updates ``state`` (running baselines in window order;
+    the sensor angle on first use), also for the windows before one that fails, as
+    window-by-window processing would.
+    """
+    rows: list[dict[str, float]] = []
+    for first in range(0, len(wins), WINDOW_BATCH):
+        parts: list[_WindowAverages] = []
+        try:
+            for win in wins[first : first + WINDOW_BATCH]:
+                parts.append(_window_averages(win, ctx, state))
+        finally:
+            rows += _indicator_rows(parts, ctx, state)
+    return rows
+
+
 def window_indicators(
     win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState
 ) -> dict[str, float]:
@@ -267,28 +406,7 @@ def window_indicators(
 
     Updates ``state`` (running baselines; the sensor angle on first use).
     """
-    st = ctx.stage
-    carrier = tsa.carrier_tsa(win, st)
-    phase = tsa.planet_pass_phase(carrier, st)
-    beta = _sensor_angle(phase, ctx, state)
-    planets, sun = tsa.separate(win, st, beta, ctx.settings)
-    out = average_columns(carrier, ctx.carrier_model(), "tsa", state)
-    for avg in planets:
-        out.update(average_columns(avg, OrderModel(st.planet_teeth), avg.name, state))
-        out[f"{avg.name}_fault_db"] = ev.planet_fault_db(avg, st)
-    out.update(average_columns(sun, OrderModel(st.sun_teeth), "sun", state))
-    out["sun_fault_db"] = ev.sun_fault_db(sun, st)
-    out["ring_fault_db"] = ev.ring_fault_db(carrier, st)
-    if win.n_revs >= 4:
-        out.update(ev.spectral_evidence_db(win, carrier, st))
-    else:
-        keys = ("sun_env_db", "planet_env_db", "sun_sideband_db", "planet_sideband_db")
-        out.update(dict.fromkeys(keys, float("nan")))
-    out["n_carrier_revs"] = float(win.n_revs)
-    out["sensor_angle_deg"] = beta
-    out["sensor_angle_estimated_deg"] = phase.sensor_angle_deg
-    out["planet_pass_modulation"] = phase.modulation
-    return out
+    return windows_indicators([win], ctx, state)[0]
 
 
 def slice_revs(sig: AngleSignal, first_rev: int, n_revs: int) -> AngleSignal:
@@ -318,10 +436,13 @@ def window_profile(
     kinematics). Used for the operating columns in batch and streaming alike.
     """
     step = max(1, win.samples_per_rev // 4)
-    idx = np.r_[np.arange(0, win.samples.size, step), win.samples.size - 1]
+    n = win.samples.size
+    idx = np.append(np.arange(0, n, step), n - 1)
     t1 = window_span_s(win)[1]
-    times = np.r_[win.times_s[idx], t1]
-    angles = np.r_[win.angle_rev[idx], win.start_rev + win.samples.size / win.samples_per_rev]
+    times = np.append(win.times_s[idx], t1)
+    angles = np.append(
+        win.start_rev + idx / win.samples_per_rev, win.start_rev + n / win.samples_per_rev
+    )
     ratio = 1.0 if shaft == "carrier" else abs(train.ratio(shaft, "carrier"))
     return SpeedProfile(shaft, times, angles * ratio, quality=float(np.clip(quality, 0.0, 1.0)))
 
@@ -353,12 +474,40 @@ def window_row(
     report_shaft : str
         Shaft whose rpm the operating columns report.
     """
-    t0, t1 = window_span_s(win)
-    row: dict[str, float | str] = dict(window_indicators(win, ctx, state))
-    row.update(mt.statistics(raw[np.isfinite(raw)], "raw"))
-    profile = window_profile(win, ctx.train, report_shaft, speed_quality)
-    row.update(operating(profile, t0, t1, torque).columns())
-    return row
+    rows = window_rows(
+        [win],
+        ctx,
+        state,
+        raws=[raw],
+        torque=torque,
+        speed_qualities=[speed_quality],
+        report_shaft=report_shaft,
+    )
+    return rows[0]
+
+
+def window_rows(
+    wins: list[AngleSignal],
+    ctx: PlanetaryContext,
+    state: IndicatorState,
+    *,
+    raws: list[FloatArray],
+    torque: Channel | None,
+    speed_qualities: list[float],
+    report_shaft: str,
+) -> list[dict[str, float | str]]:
+    """:func:`window_row` of successive windows (one raw block and speed quality each).
+
+    Same rows as one :func:`window_row` call per window in time order; the gear metrics are
+    computed over all windows at once (:func:`windows_indicators`).
+    """
+    rows: list[dict[str, float | str]] = [dict(r) for r in windows_indicators(wins, ctx, state)]
+    for row, win, raw, quality in zip(rows, wins, raws, speed_qualities, strict=True):
+        t0, t1 = window_span_s(win)
+        row.update(mt.finite_statistics(raw, "raw"))
+        profile = window_profile(win, ctx.train, report_shaft, quality)
+        row.update(operating(profile, t0, t1, torque).columns())
+    return rows
 
 
 def raw_samples(ch: Channel, t0_s: float, t1_s: float) -> FloatArray:
@@ -519,20 +668,17 @@ def _part_rows(
     ang, profile, ctx = track_carrier(rec, cfg, speed, ch)
     shaft = report_shaft(cfg, profile)
     torque = torque_channel(rec)
-    rows = []
-    for win in carrier_windows(ang, window_revs):
-        t0, t1 = window_span_s(win)
-        rows.append(
-            window_row(
-                win,
-                ctx,
-                state,
-                raw=raw_samples(rec[ch], t0, t1),
-                torque=torque,
-                speed_quality=window_quality(profile, t0, t1),
-                report_shaft=shaft,
-            )
-        )
+    wins = carrier_windows(ang, window_revs)
+    spans = [window_span_s(win) for win in wins]
+    rows = window_rows(
+        wins,
+        ctx,
+        state,
+        raws=[raw_samples(rec[ch], t0, t1) for t0, t1 in spans],
+        torque=torque,
+        speed_qualities=[window_quality(profile, t0, t1) for t0, t1 in spans],
+        report_shaft=shaft,
+    )
     return rows, profile.source, shaft
 
 

@@ -1,7 +1,9 @@
 """Condition indicators on plain arrays: statistics and the classical gear metrics.
 
 Every function takes 1-D sample arrays (one period of a synchronous average, or any block of
-samples) and returns a float. Definitions follow the NASA gear-diagnostics literature:
+samples) and returns a float; the ``row_*`` forms take 2-D arrays, one record per row, and
+return one value per row (same definitions, vectorised over the records of a table).
+Definitions follow the NASA gear-diagnostics literature:
 
 * Stewart 1977, "Some useful data analysis techniques for gearbox diagnostics", Univ. of
   Southampton report MHM/R/10/77 (FM0, FM4);
@@ -24,7 +26,8 @@ M8A ≈ 105.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,9 +41,16 @@ def _samples(x: ArrayLike, what: str = "signal") -> FloatArray:
     arr = np.asarray(x, dtype=np.float64).ravel()
     if arr.size < 2:
         raise SignalError(f"{what}: at least 2 samples are needed, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
+    # a finite sum proves every sample finite (NaN and ±inf propagate) at a third of the cost
+    # of isfinite + all; only a non-finite sum (or an overflow) needs the full check
+    if not _finite_sum(arr) and not np.all(np.isfinite(arr)):
         raise SignalError(f"{what}: samples must be finite (remove gaps first)")
     return arr
+
+
+def _finite_sum(arr: FloatArray) -> bool:
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(arr.sum()))
 
 
 def _central_moment(x: FloatArray, k: int) -> float:
@@ -327,23 +337,261 @@ def sideband_index(tsa: ArrayLike, mesh_order: int, sideband_step: int = 1) -> f
 def statistics(x: ArrayLike, prefix: str) -> dict[str, float]:
     """RMS, peak, crest factor, skewness and kurtosis as ``{prefix}_{name}`` columns.
 
-    Same definitions as :func:`rms` … :func:`kurtosis`, computed in one pass over the data.
+    Same definitions as :func:`rms` … :func:`kurtosis`, from the sums of one two-pass
+    compiled kernel (:func:`_moment_sums_py`) when numba is installed, else from one
+    mean-removed copy with the moment sums as dot products (BLAS): the raw time signal of a
+    window is long, and these are the only full-rate statistics of the table.
     """
-    arr = _samples(x, prefix)
-    mean = float(arr.mean())
-    d = arr - mean
-    d2 = d * d
-    m2 = float(d2.mean())
-    r = float(np.sqrt(m2 + mean * mean))
-    pk = float(np.max(np.abs(arr)))
+    arr = np.asarray(x, dtype=np.float64).ravel()
+    if arr.size < 2:
+        raise SignalError(f"{prefix}: at least 2 samples are needed, got {arr.size}")
+    kernel = _moment_kernel()
+    sums = kernel(arr) if kernel is not None else (math.nan,) * 5
+    if not all(math.isfinite(v) for v in sums):
+        # no numba, a non-finite sample (raises) or an overflowing sum: the numpy path
+        sums = _moment_sums_numpy(_samples(arr, prefix))
+    mean, m2, m3, m4, pk = sums
+    r = math.sqrt(m2 + mean * mean)
     nan = float("nan")
     return {
         f"{prefix}_rms": r,
         f"{prefix}_peak": pk,
         f"{prefix}_crest_factor": pk / r if r > 0 else nan,
-        f"{prefix}_skewness": float(np.mean(d2 * d)) / m2**1.5 if m2 > 0 else nan,
-        f"{prefix}_kurtosis": float(np.mean(d2 * d2)) / m2**2 if m2 > 0 else nan,
+        f"{prefix}_skewness": m3 / m2**1.5 if m2 > 0 else nan,
+        f"{prefix}_kurtosis": m4 / m2**2 if m2 > 0 else nan,
     }
+
+
+def finite_statistics(x: ArrayLike, prefix: str) -> dict[str, float]:
+    """:func:`statistics` of the finite samples of ``x`` (lost samples, NaN, are left out).
+
+    The common all-finite case costs no extra pass: the statistics detect non-finite samples
+    themselves, and only then are they filtered out.
+    """
+    arr = np.asarray(x, dtype=np.float64).ravel()
+    try:
+        return statistics(arr, prefix)
+    except SignalError:
+        return statistics(arr[np.isfinite(arr)], prefix)
+
+
+def _moment_sums_numpy(arr: FloatArray) -> tuple[float, float, float, float, float]:
+    """(mean, m2, m3, m4, max|x|) of finite samples: one mean-removed copy, dot products."""
+    n = arr.size
+    mean = float(arr.sum()) / n
+    d = arr - mean
+    d2 = d * d
+    pk = max(float(arr.max()), -float(arr.min()))
+    return mean, float(d2.sum()) / n, float(np.dot(d2, d)) / n, float(np.dot(d2, d2)) / n, pk
+
+
+def _moment_sums_py(x: FloatArray) -> tuple[float, float, float, float, float]:
+    """(mean, m2, m3, m4, max|x|) in two passes without temporaries (compiled by numba).
+
+    Four interleaved lanes of partial sums keep the rounding error near that of numpy's
+    pairwise sums and break the loop's dependency chains (2-3× faster than the numpy path
+    on a 1.5 M-sample record). A non-finite sample makes the mean non-finite (the caller
+    checks).
+    """
+    n = x.size
+    m = n - n % 4
+    a0 = a1 = a2 = a3 = 0.0
+    h0 = h1 = h2 = h3 = 0.0
+    for i in range(0, m, 4):
+        a0 += x[i]
+        a1 += x[i + 1]
+        a2 += x[i + 2]
+        a3 += x[i + 3]
+        h0 = max(h0, abs(x[i]))
+        h1 = max(h1, abs(x[i + 1]))
+        h2 = max(h2, abs(x[i + 2]))
+        h3 = max(h3, abs(x[i + 3]))
+    for i in range(m, n):
+        a0 += x[i]
+        h0 = max(h0, abs(x[i]))
+    mean = ((a0 + a1) + (a2 + a3)) / n
+    # lanes of Σd² (p), Σd³ (q), Σd⁴ (r)
+    p0 = p1 = p2 = p3 = q0 = q1 = q2 = q3 = r0 = r1 = r2 = r3 = 0.0
+    for i in range(0, m, 4):
+        d = x[i] - mean
+        e = d * d
+        p0, q0, r0 = p0 + e, q0 + e * d, r0 + e * e
+        d = x[i + 1] - mean
+        e = d * d
+        p1, q1, r1 = p1 + e, q1 + e * d, r1 + e * e
+        d = x[i + 2] - mean
+        e = d * d
+        p2, q2, r2 = p2 + e, q2 + e * d, r2 + e * e
+        d = x[i + 3] - mean
+        e = d * d
+        p3, q3, r3 = p3 + e, q3 + e * d, r3 + e * e
+    for i in range(m, n):
+        d = x[i] - mean
+        e = d * d
+        p0, q0, r0 = p0 + e, q0 + e * d, r0 + e * e
+    m2 = ((p0 + p1) + (p2 + p3)) / n
+    m3 = ((q0 + q1) + (q2 + q3)) / n
+    m4 = ((r0 + r1) + (r2 + r3)) / n
+    return mean, m2, m3, m4, max(max(h0, h1), max(h2, h3))
+
+
+_MOMENT_KERNEL: list[Callable[[FloatArray], tuple[float, ...]] | None] = []
+
+
+def _moment_kernel() -> Callable[[FloatArray], tuple[float, ...]] | None:
+    """The compiled :func:`_moment_sums_py`, or ``None`` without numba (compiled once)."""
+    if not _MOMENT_KERNEL:
+        try:
+            import numba
+        except ImportError:
+            _MOMENT_KERNEL.append(None)
+        else:
+            _MOMENT_KERNEL.append(numba.njit(cache=True)(_moment_sums_py))
+    return _MOMENT_KERNEL[0]
+
+
+# --------------------------------------------------------------------------- row-wise forms
+#
+# The same definitions on 2-D arrays, one record (period) per row: the indicator table holds
+# tens of equally long averages per recording, and one vectorised call per metric over all of
+# them replaces a Python call per average (tests check them row by row against the 1-D
+# functions above).
+
+
+def _rows(x: ArrayLike, what: str) -> FloatArray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] < 2:
+        raise SignalError(f"{what}: a 2-D array of records with >= 2 samples each is needed")
+    if not np.all(np.isfinite(arr)):
+        raise SignalError(f"{what}: samples must be finite (remove gaps first)")
+    return arr
+
+
+def _ratio(num: FloatArray, den: FloatArray) -> FloatArray:
+    """num/den where den > 0, else NaN."""
+    safe = np.where(den > 0, den, 1.0)
+    return np.asarray(np.where(den > 0, num / safe, np.nan), dtype=np.float64)
+
+
+def row_rms(x: ArrayLike) -> FloatArray:
+    """:func:`rms` of every row."""
+    arr = _rows(x, "rms")
+    return np.asarray(np.sqrt(np.mean(arr**2, axis=1)), dtype=np.float64)
+
+
+def row_central_moments(x: ArrayLike, orders: Sequence[int]) -> dict[int, FloatArray]:
+    """Population central moments m_k of every row for k in ``orders`` (2, 3, 4, 6, 8)."""
+    arr = _rows(x, "moments")
+    d = arr - arr.mean(axis=1, keepdims=True)
+    d2 = d * d
+    powers = {2: d2}
+    if 3 in orders:
+        powers[3] = d2 * d
+    if {4, 6, 8} & set(orders):
+        powers[4] = d2 * d2
+    if 6 in orders:
+        powers[6] = powers[4] * d2
+    if 8 in orders:
+        powers[8] = powers[4] * powers[4]
+    return {k: np.asarray(np.mean(powers[k], axis=1), dtype=np.float64) for k in orders}
+
+
+def row_normalised_moments(x: ArrayLike, orders: Sequence[int]) -> dict[int, FloatArray]:
+    """m_k/m2^(k/2) of every row (:func:`kurtosis`, :func:`fm4`, :func:`m6a`, :func:`m8a`)."""
+    m = row_central_moments(x, sorted({2, *orders}))
+    return {k: _ratio(m[k], m[2] ** (k / 2)) for k in orders}
+
+
+def row_statistics(x: ArrayLike, prefix: str) -> dict[str, FloatArray]:
+    """:func:`statistics` of every row: ``{prefix}_{rms,peak,crest_factor,skewness,kurtosis}``."""
+    arr = _rows(x, prefix)
+    mean = arr.mean(axis=1)
+    d = arr - mean[:, None]
+    d2 = d * d
+    m2 = d2.mean(axis=1)
+    r = np.sqrt(m2 + mean * mean)
+    pk = np.max(np.abs(arr), axis=1)
+    return {
+        f"{prefix}_rms": r,
+        f"{prefix}_peak": pk,
+        f"{prefix}_crest_factor": _ratio(pk, r),
+        f"{prefix}_skewness": _ratio(np.mean(d2 * d, axis=1), m2**1.5),
+        f"{prefix}_kurtosis": _ratio(np.mean(d2 * d2, axis=1), m2**2),
+    }
+
+
+def row_harmonic_amplitudes(
+    x: ArrayLike, orders: Sequence[int] | ArrayLike, spectrum: ArrayLike | None = None
+) -> FloatArray:
+    """:func:`harmonic_amplitudes` of every row, (rows × orders).
+
+    ``spectrum``: the rows' rFFT when already computed (:func:`.residual.decompose_rows`).
+    """
+    arr = _rows(x, "harmonic_amplitudes")
+    n = arr.shape[1]
+    spec = np.fft.rfft(arr, axis=1) if spectrum is None else np.asarray(spectrum)
+    k = np.asarray(orders, dtype=int)
+    if np.any(k < 0) or np.any(k >= n // 2 + 1):
+        raise SignalError(f"harmonic_amplitudes: orders must lie in [0, {n // 2}]")
+    amp = 2.0 * np.abs(spec[:, k]) / n
+    amp[:, k == 0] /= 2.0
+    if n % 2 == 0:
+        amp[:, k == n // 2] /= 2.0
+    return np.asarray(amp, dtype=np.float64)
+
+
+def row_fm0(
+    tsa: ArrayLike,
+    mesh_order: int,
+    *,
+    sideband_step: int = 1,
+    n_sidebands: int = 0,
+    spectrum: ArrayLike | None = None,
+) -> FloatArray:
+    """:func:`fm0` of every row (``spectrum`` as in :func:`row_harmonic_amplitudes`)."""
+    from epicycle.pipeline.residual import regular_lines
+
+    arr = _rows(tsa, "fm0")
+    if mesh_order < 1 or sideband_step < 1:
+        raise SignalError(f"fm0: mesh_order and sideband_step must be >= 1, got {mesh_order}")
+    lines = regular_lines(mesh_order, sideband_step, n_sidebands, arr.shape[1] // 2 + 1)
+    total = np.sum(row_harmonic_amplitudes(arr, lines, spectrum), axis=1)
+    return _ratio(arr.max(axis=1) - arr.min(axis=1), total)
+
+
+def row_nb4_envelope(
+    tsa: ArrayLike, mesh_order: int, half_band_orders: int | None = None
+) -> FloatArray:
+    """:func:`nb4_envelope` of every row."""
+    arr = _rows(tsa, "nb4")
+    n = arr.shape[1]
+    half = mesh_order // 2 if half_band_orders is None else half_band_orders
+    spec = np.fft.fft(arr - arr.mean(axis=1, keepdims=True), axis=1)
+    k = np.fft.fftfreq(n, 1.0 / n)
+    band = (k >= mesh_order - half) & (k <= mesh_order + half)
+    return np.asarray(np.abs(np.fft.ifft(np.where(band, 2.0 * spec, 0.0), axis=1)), np.float64)
+
+
+def row_na4(residual: ArrayLike, baseline_variance: ArrayLike) -> FloatArray:
+    """:func:`na4` (and :func:`nb4`) of every row, one baseline variance per row."""
+    m4 = row_central_moments(residual, (4,))[4]
+    base = np.asarray(baseline_variance, dtype=np.float64)
+    return _ratio(m4, np.where(base > 0, base**2, np.nan))
+
+
+def row_energy_ratio(difference: ArrayLike, regular: ArrayLike) -> FloatArray:
+    """:func:`energy_ratio` of every row."""
+    return _ratio(row_rms(difference), row_rms(regular))
+
+
+def row_sidebands(
+    tsa: ArrayLike, mesh_order: int, sideband_step: int = 1, spectrum: ArrayLike | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """(:func:`sideband_level_factor`, :func:`sideband_index`) of every row."""
+    arr = _rows(tsa, "sidebands")
+    c = sideband_step * round(mesh_order / sideband_step)
+    amps = row_harmonic_amplitudes(arr, [c - sideband_step, c + sideband_step], spectrum)
+    return _ratio(np.sum(amps, axis=1), row_rms(arr)), np.asarray(np.mean(amps, axis=1))
 
 
 # --------------------------------------------------------------------------- generic descriptors

@@ -10,9 +10,12 @@ for wind turbines), which these descriptors make possible.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from epicycle.core import Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
@@ -86,25 +89,45 @@ def classify_regime(
 
 def theil_sen_slope(t: FloatArray, y: FloatArray) -> float:
     """Median of the pairwise slopes (Theil 1950; Sen 1968), units of y per unit of t."""
-    i, j = np.triu_indices(t.size, k=1)
+    i, j = _pairs(t.size)
     dt = t[j] - t[i]
     ok = dt != 0
     return float(np.median((y[j] - y[i])[ok] / dt[ok]))
 
 
+@functools.lru_cache(maxsize=8)
+def _pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index pairs i < j of n points (the curve has a fixed length: built once)."""
+    i, j = np.triu_indices(n, k=1)
+    i.setflags(write=False)
+    j.setflags(write=False)
+    return i, j
+
+
 def window_quality(speed: SpeedProfile, t_start_s: float, t_end_s: float) -> float:
     """Profile quality, lowered to the fraction of unflagged knots inside the window."""
-    inside = (speed.times_s >= t_start_s) & (speed.times_s <= t_end_s)
-    if not inside.any():
+    # knots t_start_s <= t <= t_end_s: a slice of the sorted knot times
+    a = int(np.searchsorted(speed.times_s, t_start_s, side="left"))
+    b = int(np.searchsorted(speed.times_s, t_end_s, side="right"))
+    if b <= a:
         return float(speed.quality)
-    good = float(np.mean(speed.pulse_flags[inside] == 0))
+    good = float(np.mean(speed.pulse_flags[a:b] == 0))
     return float(min(speed.quality, good))
 
 
 def mean_load_nm(torque: Channel, t_start_s: float, t_end_s: float) -> float:
     """Mean torque of a channel over [t_start_s, t_end_s), N·m (NaN when no sample is valid)."""
-    t = torque.times_s
-    x = torque.samples[(t >= t_start_s) & (t < t_end_s)]
+    # sample times of a slice one sample wider than the window on each side, computed as
+    # Channel.times_s does, so the window test is the same without forming every time
+    n = torque.n_samples
+    lo = (t_start_s - torque.t0_s) * torque.fs_hz
+    hi = (t_end_s - torque.t0_s) * torque.fs_hz
+    if math.isnan(lo) or math.isnan(hi):
+        return float("nan")
+    a = max(0, math.floor(min(max(lo, -1.0), n)) - 1)
+    b = min(n, max(a, math.ceil(min(max(hi, -1.0), n)) + 1))
+    t = torque.t0_s + np.arange(a, b) / torque.fs_hz
+    x = torque.samples[a:b][(t >= t_start_s) & (t < t_end_s)]
     x = x[np.isfinite(x)]
     return float(np.mean(x)) if x.size else float("nan")
 

@@ -124,13 +124,19 @@ def regular_signal(tsa: ArrayLike, model: OrderModel) -> FloatArray:
 
 @dataclass(frozen=True, eq=False)
 class SignalSet:
-    """TSA and its regular, residual and difference signals (one period each)."""
+    """TSA and its regular, residual and difference signals (one period each).
+
+    1-D arrays from :func:`decompose`; 2-D arrays (one average per row, all of one length)
+    from :func:`decompose_rows`, which also keeps the TSA's rFFT ``spectrum`` (row-wise) for
+    the spectral gear metrics.
+    """
 
     tsa: FloatArray
     regular: FloatArray
     residual: FloatArray
     difference: FloatArray
     model: OrderModel
+    spectrum: NDArray[np.complex128] | None = None
 
 
 def decompose(avg: SyncAverage | ArrayLike, model: OrderModel) -> SignalSet:
@@ -139,16 +145,38 @@ def decompose(avg: SyncAverage | ArrayLike, model: OrderModel) -> SignalSet:
     One forward FFT serves the three signals (same results as the single functions).
     """
     x = _period(avg.samples if isinstance(avg, SyncAverage) else avg)
-    spec = np.fft.rfft(x)
-    n = x.size
+    rows = decompose_rows(x[None, :], model)
+    return SignalSet(
+        tsa=x,
+        regular=rows.regular[0],
+        residual=rows.residual[0],
+        difference=rows.difference[0],
+        model=model,
+    )
+
+
+def decompose_rows(tsa: ArrayLike, model: OrderModel) -> SignalSet:
+    """:func:`decompose` of every row of a 2-D array (periods of equal length), one FFT each.
+
+    Row-wise FFTs over the whole block replace one call per average (same per-row numbers);
+    the returned :class:`SignalSet` holds 2-D arrays and the rFFT ``spectrum`` of the rows.
+    """
+    x = np.asarray(tsa, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] < 4 or not np.all(np.isfinite(x)):
+        raise SignalError("residual: finite periods of >= 4 samples, one per row, are needed")
+    n = x.shape[1]
+    spec = np.fft.rfft(x, axis=1)
     res_mask = order_mask(n, model, model.n_regular_sidebands)
     diff_mask = order_mask(n, model, model.n_regular_sidebands + 1)
-    regular = np.fft.irfft(np.where(diff_mask, spec, 0.0), n=n)
-    mean = spec[0].real / n
+    regular = np.fft.irfft(np.where(diff_mask, spec, 0.0), n=n, axis=1)
+    mean = spec[:, :1].real / n
     return SignalSet(
         tsa=x,
         regular=np.asarray(regular - mean, dtype=np.float64),
-        residual=np.asarray(np.fft.irfft(np.where(res_mask, 0.0, spec), n=n), dtype=np.float64),
-        difference=np.asarray(np.fft.irfft(np.where(diff_mask, 0.0, spec), n=n), dtype=np.float64),
+        residual=np.asarray(np.fft.irfft(np.where(res_mask, 0.0, spec), n=n, axis=1), np.float64),
+        difference=np.asarray(
+            np.fft.irfft(np.where(diff_mask, 0.0, spec), n=n, axis=1), dtype=np.float64
+        ),
         model=model,
+        spectrum=spec,
     )

@@ -256,8 +256,11 @@ def clean_pulses(
     t = np.asarray(edge_times_s, dtype=np.float64)
     if t.size < 3:
         raise SignalError(f"tacho: {t.size} pulses found, at least 3 are needed")
-    t, flags = _remove_extra_pulses(t)
-    ratio = np.diff(t) / _reference_period(np.diff(t))
+    n_raw = t.size
+    t, flags, reference = _remove_extra_pulses(t)
+    if t.size != n_raw:  # intervals merged: a new reference (else the same intervals)
+        reference = _reference_period(np.diff(t))
+    ratio = np.diff(t) / reference
     steps = np.maximum(np.rint(ratio), 1).astype(np.int64)
     off = np.abs(ratio - steps) > _STEP_TOLERANCE
     flags[1:] |= np.where(steps > 1, FLAG_MISSING_BEFORE, 0) | np.where(off, FLAG_OUTLIER, 0)
@@ -276,10 +279,15 @@ def _reference_period(intervals: FloatArray) -> FloatArray:
     return np.asarray(ndimage.median_filter(intervals, size=size, mode="nearest"))
 
 
-def _remove_extra_pulses(t: FloatArray) -> tuple[FloatArray, NDArray[np.int_]]:
-    """Drop edges that split one normal interval into two short ones."""
+def _remove_extra_pulses(t: FloatArray) -> tuple[FloatArray, NDArray[np.int_], FloatArray]:
+    """Drop edges that split one normal interval into two short ones.
+
+    Returns the kept edge times, their flags and the reference period of the input's
+    intervals (:func:`_reference_period`).
+    """
     d = np.diff(t)
-    ratio = d / _reference_period(d)
+    reference = _reference_period(d)
+    ratio = d / reference
     pair = ratio[:-1] + ratio[1:]
     short = np.minimum(ratio[:-1], ratio[1:]) < 1.0 - _STEP_TOLERANCE
     extra = np.flatnonzero(short & (np.abs(pair - 1.0) < _STEP_TOLERANCE)) + 1
@@ -293,7 +301,7 @@ def _remove_extra_pulses(t: FloatArray) -> tuple[FloatArray, NDArray[np.int_]]:
     flags[np.minimum(extra + 1, t.size - 1)] |= FLAG_EXTRA_REMOVED
     if extra.size:
         log.info("tacho: removed %d extra pulse(s)", extra.size)
-    return t[keep], flags[keep]
+    return t[keep], flags[keep], reference
 
 
 # --------------------------------------------------------------------------- tape joint
@@ -340,23 +348,35 @@ def band_errors(train: PulseTrain) -> FloatArray:
     if not seen.any():
         return errors
     # bands never seen (missing teeth) keep their nominal position
-    errors[seen] = _column_median(table[:, seen])
+    seen_table = table[:, seen]
+    median = _column_median(seen_table)
+    errors[seen] = median
     errors[seen] -= errors[seen].mean()
     # keep only errors that stand out of their own scatter (hard threshold at 3σ of the
     # median): a correction built from noise would add once-per-rev sidebands of its own
-    spread = _column_median(np.abs(table[:, seen] - _column_median(table[:, seen])))
-    count = np.count_nonzero(np.isfinite(table[:, seen]), axis=0)
+    spread = _column_median(np.abs(seen_table - median))
+    count = np.count_nonzero(np.isfinite(seen_table), axis=0)
     sigma = 1.4826 * spread * np.sqrt(np.pi / 2.0 / count)
     errors[seen] = np.where(np.abs(errors[seen]) > _SIGNIFICANCE * sigma, errors[seen], 0.0)
     return errors
 
 
 def _column_median(table: FloatArray) -> FloatArray:
-    """Median of each column ignoring NaN (plain median when there is none: numpy's nanmedian
-    of short columns goes through masked arrays and is ~10× slower)."""
-    if np.isnan(table).any():
-        return np.asarray(np.nanmedian(table, axis=0), dtype=np.float64)
-    return np.asarray(np.median(table, axis=0), dtype=np.float64)
+    """Median of each column ignoring NaN (NaN for a column of NaN only), as ``np.nanmedian``.
+
+    One sort of the whole table (NaN sorts last) and the mean of the two middle non-NaN
+    values per column: numpy's nanmedian of many short columns goes through masked arrays and
+    is ~10× slower, with the same result.
+    """
+    if table.shape[0] == 0:
+        return np.full(table.shape[1], np.nan)
+    ordered = np.sort(table, axis=0)
+    count = np.count_nonzero(~np.isnan(table), axis=0)
+    high = np.minimum(count // 2, table.shape[0] - 1)
+    low = np.where(count % 2 == 1, high, np.maximum(high - 1, 0))
+    cols = np.arange(table.shape[1])
+    out = (ordered[low, cols] + ordered[high, cols]) / 2.0
+    return np.asarray(np.where(count > 0, out, np.nan), dtype=np.float64)
 
 
 def _one_rev_moving_average(x: FloatArray, period: int) -> FloatArray:

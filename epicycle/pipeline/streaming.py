@@ -18,7 +18,8 @@ Design (ObsPy/scipy ``ShortTimeFFT`` habit: process in parts, stitch determinist
    segments exactly as in one long record.
 2. **Windows of whole carrier revolutions.** Angle samples accumulate; every ``hop_revs``
    revolutions a window of ``window_revs`` revolutions is handed to
-   :func:`epicycle.pipeline.indicators.window_row` — the very function the batch table uses.
+   :func:`epicycle.pipeline.indicators.window_row` — the one-window form of the very
+   function the batch table uses (:func:`~epicycle.pipeline.indicators.window_rows`).
 
 Because segmentation depends only on absolute time and data, the rows do not depend on the
 block sizes (tested with prime sizes), and the batch mode is this processor over one block.
