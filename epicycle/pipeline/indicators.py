@@ -26,8 +26,10 @@ Column names are stable snake_case:
 * separated averages ``planet<k>_*`` (k = 1 … N) and ``sun_*``: the same set with the gear's
   name as prefix (``planet2_fm4``, ``sun_residual_kurtosis``);
 * evidence (dB over the local noise floor): ``planet<k>_fault_db``, ``sun_fault_db``,
-  ``ring_fault_db``; envelope and order-spectrum lines ``sun_env_db``, ``planet_env_db``,
-  ``sun_sideband_db``, ``planet_sideband_db``;
+  ``ring_fault_db``; ``planet<k>_local_db``, the same planet evidence in the local-path
+  averages that the rigid-body ring motion cannot spread between planets
+  (:mod:`.local_separation`); envelope and order-spectrum lines ``sun_env_db``,
+  ``planet_env_db``, ``sun_sideband_db``, ``planet_sideband_db``;
 * ``raw_*`` statistics of the time signal; ``n_carrier_revs``, ``sensor_angle_deg``,
   ``sensor_angle_estimated_deg``, ``planet_pass_modulation``;
 * operating: ``rpm_mean``, ``rpm_min``, ``rpm_max`` (of the ``[operating]`` shaft, else the
@@ -58,6 +60,7 @@ from epicycle.kinematics import GearTrain, PlanetaryStage, classify_phasing
 from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
 from epicycle.pipeline import tsa
+from epicycle.pipeline.local_separation import local_planet_averages
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.residual import OrderModel, SignalSet, decompose_rows
 
@@ -324,6 +327,8 @@ def _window_averages(
     beta = _sensor_angle(phase, ctx, state)
     planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
+    for local in local_planet_averages(win, st, beta, ctx.settings, convergence=False):
+        tail[f"{local.name}_local_db"] = ev.planet_fault_db(local, st)
     if win.n_revs >= 4:
         tail.update(ev.spectral_evidence_db(win, carrier, st))
     else:

@@ -47,6 +47,7 @@ order.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -450,8 +451,8 @@ def sideband_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> SidebandPhas
         return None
     spec = np.fft.fft(tsa.samples) / tsa.samples.size
     step = 2 * math.pi / stage.n_planets / PHASE_GRID_POINTS
-    beta = np.arange(PHASE_GRID_POINTS, dtype=np.float64) * step
-    score = _sideband_score(spec, lines, stage, tsa.teeth, beta)
+    beta = _phase_grid(stage.n_planets)
+    score = _sideband_score(spec, lines, stage, tsa.teeth)
     best = int(np.argmax(score))
     if score[best] <= 0.0:
         return None
@@ -472,15 +473,32 @@ def _sideband_score(
     lines: list[tuple[int, NDArray[np.int_]]],
     stage: PlanetaryStage,
     mesh: int,
-    beta: FloatArray,
 ) -> FloatArray:
-    """S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|² on the grid ``beta`` (rad)."""
-    score = np.zeros(beta.size)
+    """S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|² on the grid :func:`_phase_grid` (rad)."""
+    n = stage.n_planets
+    score = np.zeros(PHASE_GRID_POINTS)
     alpha1 = stage.planet_angles_rad[0]
     for h, k in lines:
         y = spec[k] * np.exp(-1j * k * alpha1)
-        score += np.abs(np.exp(1j * np.outer(beta, k - h * mesh)) @ y) ** 2
+        score += np.abs(_phase_matrix(n, tuple((k - h * mesh).tolist())) @ y) ** 2
     return score
+
+
+@functools.lru_cache(maxsize=8)
+def _phase_grid(n_planets: int) -> FloatArray:
+    """The β grid of :func:`sideband_pass_phase`: 0 … 360°/N in PHASE_GRID_POINTS steps, rad."""
+    step = 2 * math.pi / n_planets / PHASE_GRID_POINTS
+    beta = np.arange(PHASE_GRID_POINTS, dtype=np.float64) * step
+    beta.setflags(write=False)
+    return beta
+
+
+@functools.lru_cache(maxsize=64)
+def _phase_matrix(n_planets: int, offsets: tuple[int, ...]) -> NDArray[np.complex128]:
+    """exp(i·q·β) on the β grid for the sideband offsets q (the same for every window)."""
+    m = np.exp(1j * np.outer(_phase_grid(n_planets), np.asarray(offsets)))
+    m.setflags(write=False)
+    return m
 
 
 def _parabolic_offset(score: FloatArray, i: int, step: float) -> float:

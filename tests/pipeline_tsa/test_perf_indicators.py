@@ -22,6 +22,7 @@ from epicycle.errors import SignalError
 from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
 from epicycle.pipeline import tsa
+from epicycle.pipeline.local_separation import local_planet_averages
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.residual import (
     OrderModel,
@@ -104,6 +105,8 @@ def _reference_window(
     out.update(_reference_average(sun, OrderModel(st.sun_teeth), "sun", state))
     out["sun_fault_db"] = ev.sun_fault_db(sun, st)
     out["ring_fault_db"] = ev.ring_fault_db(carrier, st)
+    for local in local_planet_averages(win, st, beta, ctx.settings):
+        out[f"{local.name}_local_db"] = ev.planet_fault_db(local, st)
     if win.n_revs >= 4:
         out.update(ev.spectral_evidence_db(win, carrier, st))
     else:

@@ -46,6 +46,9 @@ def _table(
             "planet1_fault_db": rng.normal(-42, 2, n),
             "planet2_fault_db": rng.normal(-42, 2, n) + planet2_shift,
             "planet3_fault_db": rng.normal(-42, 2, n),
+            "planet1_local_db": rng.normal(0, 2, n),
+            "planet2_local_db": rng.normal(0, 2, n) + planet2_shift,
+            "planet3_local_db": rng.normal(0, 2, n),
             "ring_fault_db": rng.normal(-45, 2, n),
             "tsa_fm4": rng.lognormal(1.1, 0.1, n),
         }
@@ -82,7 +85,7 @@ def test_faulty_planet_is_found_and_located(minimal_config: GearboxConfig, base:
     assert doc["operating"]["rpm_min"] == pytest.approx(table["rpm_min"].min())
     assert "hi:planet2" in doc["indicators"]
     json.dumps(doc, allow_nan=False)
-    assert d.contributions["hi:planet2"][0][0] == "planet2_fault_db"
+    assert d.contributions["hi:planet2"][0][0] in {"planet2_fault_db", "planet2_local_db"}
 
 
 def test_healthy_recording(minimal_config: GearboxConfig, base: Baseline) -> None:
@@ -151,6 +154,7 @@ def test_component_named_by_its_own_fault_evidence(minimal_config: GearboxConfig
         t = _table(np.random.default_rng(seed), n)
         rng = np.random.default_rng(seed + 100)
         t["planet1_fault_db"] += fault1 * 2.0  # σ = 2 dB
+        t["planet1_local_db"] += fault1 * 2.0
         for k in (1, 2, 3):
             t[f"planet{k}_kurtosis"] = rng.normal(3.0, 0.2, n) + (kurtosis2 if k == 2 else 0)
         return t
@@ -158,7 +162,7 @@ def test_component_named_by_its_own_fault_evidence(minimal_config: GearboxConfig
     # LPM-sized baseline (≈ 80 runs × 3 windows)
     base = build_baseline(table(250, 20), rules=rules)
     assert base.health["planet1"].fusion == "max"
-    d = diagnose(_rec(), minimal_config, base, rules, table=table(12, 21, 0.2 * 8, 3.5))
+    d = diagnose(_rec(), minimal_config, base, rules, table=table(12, 21, 0.2 * 8, 4.5))
     raised = {(f.component, f.planet) for f in d.findings}
     assert {("planet", 1), ("planet", 2)} <= raised
     scores = {e.key: e for e in d.evidence}

@@ -111,6 +111,7 @@ def fake_extract(rec: Recording, cfg: GearboxConfig) -> pd.DataFrame:
             f"{k}_fault_db": 20 * np.log10(spec[np.argmin(np.abs(f - kin.fault_hz[e]))] + 1e-9)
             for k, e in (("sun", "sun"), ("planet1", "planet"), ("ring", "ring"))
         }
+        row["planet1_local_db"] = row["planet1_fault_db"]  # one planet: no separation needed
         row.update(
             raw_rms=float(np.std(x[start : start + n])),
             rpm_mean=rpm,

@@ -28,6 +28,7 @@ def test_default_rules_group_todays_and_tomorrows_names() -> None:
         "sun_fault_db",
         "sun_rms",
         "planet1_fault_db",
+        "planet1_local_db",
         "planet2_fault_db",
         "planet3_kurtosis",
         "planet3_residual_kurtosis",
@@ -52,7 +53,11 @@ def test_default_rules_group_todays_and_tomorrows_names() -> None:
     assert groups["planet3"].planet == 3
     assert groups["planet3"].columns == ("planet3_kurtosis",)
     assert groups["planet3"].rule.fusion == "max"
-    assert groups["planet1"].rule.is_evidence("planet1_fault_db")
+    # the local-path average names the planet; the windowed one detects but never names
+    assert groups["planet1"].columns == ("planet1_fault_db", "planet1_local_db")
+    assert groups["planet1"].rule.is_evidence("planet1_local_db")
+    assert not groups["planet1"].rule.is_evidence("planet1_fault_db")
+    assert groups["sun"].rule.is_evidence("sun_fault_db")
     assert groups["unknown"].columns == ("centroid__a1",)
     assert groups["unknown.spectral_distance"].columns == ("spec_dist__a1",)
     # unlocated evidence and new indicators are reported, not judged
