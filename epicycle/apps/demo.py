@@ -80,8 +80,6 @@ def simulate_fleet(cfg: GearboxConfig, folder: Path, duration_s: float, seed: in
             fs_hz=20480.0,
             seed=seed + i,
             noise_snr_db=30.0,
-            variant="planar",
-            bench=False,
         )
         path = folder / f"{member.name}{member.suffix}"
         write(rec, path)

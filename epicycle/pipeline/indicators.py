@@ -289,20 +289,30 @@ def _sensor_angle(
 
 
 def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -> None:
+    """Report when the data's pass phase contradicts the configured sensor angle.
+
+    A warning when the sideband estimate disagrees; the envelope fallback is biased by the
+    rigid-body ring motion by tens of degrees (:func:`.tsa.planet_pass_phase`; 37–57° on
+    correctly configured LPM bench run-ups), so its disagreement is only logged (info).
+    """
     off = tsa.phase_mismatch_deg(phase.sensor_angle_deg, config_deg, n)
-    if phase.modulation >= MIN_PASS_MODULATION and off > PASS_PHASE_TOLERANCE_DEG:
-        log.warning(
-            "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
-            "phase of the data (%.1f° from the %s, modulation %.2f): check [[sensors]] "
-            "angle_deg (carrier frame at the first tacho pulse) and the tacho reference, "
-            "planet separation depends on it",
-            config_deg,
-            off,
-            360.0 / n,
-            phase.sensor_angle_deg,
-            phase.method,
-            phase.modulation,
-        )
+    if phase.modulation < MIN_PASS_MODULATION or off <= PASS_PHASE_TOLERANCE_DEG:
+        return
+    sidebands = phase.method == "sidebands"
+    log.log(
+        logging.WARNING if sidebands else logging.INFO,
+        "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
+        "phase of the data (%.1f° from the %s, modulation %.2f%s): check [[sensors]] "
+        "angle_deg (carrier frame at the first tacho pulse) and the tacho reference, "
+        "planet separation depends on it",
+        config_deg,
+        off,
+        360.0 / n,
+        phase.sensor_angle_deg,
+        phase.method,
+        phase.modulation,
+        "" if sidebands else "; the envelope estimate is biased by rigid ring motion",
+    )
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from epicycle.core import Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
+from epicycle.pipeline.speed import FLAG_INSERTED
 
 REGIMES = ("stationary", "run-up", "run-down", "variable")
 #: Relative speed range (of the mean) below which a window counts as stationary.
@@ -105,13 +106,17 @@ def _pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
 
 
 def window_quality(speed: SpeedProfile, t_start_s: float, t_end_s: float) -> float:
-    """Profile quality, lowered to the fraction of unflagged knots inside the window."""
+    """Profile quality, lowered to the fraction of unflagged knots inside the window.
+
+    Knots the smooth angle fit inserts between tacho pulses (:data:`~epicycle.pipeline.speed.
+    FLAG_INSERTED`, 3 of every 4) are not defects and do not count against it.
+    """
     # knots t_start_s <= t <= t_end_s: a slice of the sorted knot times
     a = int(np.searchsorted(speed.times_s, t_start_s, side="left"))
     b = int(np.searchsorted(speed.times_s, t_end_s, side="right"))
     if b <= a:
         return float(speed.quality)
-    good = float(np.mean(speed.pulse_flags[a:b] == 0))
+    good = float(np.mean((speed.pulse_flags[a:b] & ~FLAG_INSERTED) == 0))
     return float(min(speed.quality, good))
 
 

@@ -214,7 +214,7 @@ def test_misconfigured_sensor_angle_is_reported(bench_config: GearboxConfig, cap
     data = bench_config.model_dump()
     data["sensors"][0]["angle_deg"] = 30.0  # the synthetic sensor sits at 90°
     cfg = config_from_dict(data)
-    with caplog.at_level("WARNING", logger="epicycle.pipeline.indicators"):
+    with caplog.at_level("INFO", logger="epicycle.pipeline.indicators"):
         table = indicators(synthetic_recording(duration_s=4.0), cfg)
     assert "disagrees" in caplog.text
     est = float(table["sensor_angle_estimated_deg"].iloc[0])

@@ -84,3 +84,28 @@ def test_theil_sen_matches_scipy() -> None:
     t = np.sort(rng.uniform(0, 5, 40))
     y = 3.0 * t + rng.standard_t(1.5, t.size)
     assert op.theil_sen_slope(t, y) == pytest.approx(theilslopes(y, t)[0], rel=1e-12)
+
+
+def test_inserted_knots_do_not_lower_the_quality() -> None:
+    """The smooth angle fit inserts 3 knots per tacho pulse: they are not defects."""
+    from epicycle.pipeline.speed import FLAG_INSERTED, FLAG_OUTLIER
+
+    flags = np.full(2001, FLAG_INSERTED)
+    flags[::4] = 0
+    sp = _profile(lambda t: 300.0 + 0 * t, flags=flags.copy())
+    assert op.operating(sp, 0.0, 10.0).speed_quality == 1.0
+    flags[800:1000] |= FLAG_OUTLIER  # 4.0–5.0 s: an outlier interval
+    sp = _profile(lambda t: 300.0 + 0 * t, flags=flags)
+    assert op.operating(sp, 0.0, 10.0).speed_quality == pytest.approx(1 - 200 / 2001, abs=2e-3)
+
+
+def test_tacho_windows_of_a_clean_simulation_have_full_quality() -> None:
+    from epicycle.config import load_config
+    from epicycle.models import simulate
+    from epicycle.pipeline import indicators
+    from epicycle.resources import config_path
+
+    cfg = load_config(config_path("cantabria_b2b.toml"))
+    rec = simulate(cfg, speed_rpm=1000.0, duration_s=6.0, seed=1, noise_snr_db=30.0)
+    table = indicators(rec, cfg, window_revs=4)
+    assert (table["speed_quality"] > 0.99).all()
