@@ -22,6 +22,8 @@ from epicycle.resources import config_path
 #: Input (sun) speeds of the demo, rpm.
 STATIONARY_RPM = 1498.5
 RUNUP_RPM = (600.0, 1500.0)
+#: Load of the demo fleet, N·m.
+LOAD_NM = 300.0
 
 
 @dataclass(frozen=True)
@@ -58,16 +60,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 def simulate_fleet(cfg: GearboxConfig, folder: Path, duration_s: float, seed: int) -> list[Path]:
     """Simulate :data:`FLEET` with the config's model (30 dB SNR) and write the files.
 
-    The fleet and the baseline use the same model: the demo shows what the limits catch,
+    The fleet and the baseline use the same model and the same defects (the study's sizes
+    through the tooth model when the config has ``[gearbox.geometry]``,
+    :class:`~epicycle.rules.montecarlo.DefectModel`): the demo shows what the limits catch,
     not a model mismatch (on a real machine, commissioning absorbs that mismatch).
     """
     from epicycle.acquisition import write
     from epicycle.models import simulate
+    from epicycle.rules.montecarlo import Case, DefectModel
+
+    defects = DefectModel.for_config(cfg)
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for i, member in enumerate(FLEET):
         ramp = member.regime == "run-up"
+        case = Case(i, seed + i, member.regime, member.fault, 1.0, LOAD_NM)
+        explicit = defects.defects(cfg, case)
         rec = simulate(
             cfg,
             regime=member.regime,
@@ -75,11 +84,12 @@ def simulate_fleet(cfg: GearboxConfig, folder: Path, duration_s: float, seed: in
             speed_rpm=None if ramp else STATIONARY_RPM,
             rpm_from=RUNUP_RPM[0] if ramp else None,
             rpm_to=RUNUP_RPM[1] if ramp else None,
-            load_nm=300.0,
+            load_nm=LOAD_NM,
             duration_s=duration_s,
             fs_hz=20480.0,
             seed=seed + i,
             noise_snr_db=30.0,
+            defects=explicit,
         )
         path = folder / f"{member.name}{member.suffix}"
         write(rec, path)
