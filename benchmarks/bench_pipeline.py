@@ -128,12 +128,15 @@ def main() -> None:
     from epicycle.pipeline.indicators import indicators, track_carrier
     from epicycle.pipeline.spectra import order_map
     from epicycle.pipeline.speed import speed_profile
+    from epicycle.pipeline.windows import default_window_revs
 
     cfg = load_config(CONFIG)
     rec = run_up_recording()
     speed = speed_profile(rec, cfg)
     ang, _, ctx = track_carrier(rec, cfg, speed, "acc_ring")
     table = indicators(rec, cfg, window_revs=16, speed=speed)
+    # the product's default window (a planet hunting period), where planet<k>_local_db is formed
+    hunt = default_window_revs(cfg)
     load_before = os.getloadavg()[0]
     r = REPEATS
     stages = {
@@ -145,6 +148,9 @@ def main() -> None:
             r, speed, lambda sp: indicators(rec, cfg, window_revs=16, speed=sp)
         ),
         "order map": _best_of(r, lambda: order_map(ang, revs_per_frame=8, max_order=ctx.max_order)),
+        f"indicators, {hunt}-rev windows + local-path": _best_with_fresh(
+            r, speed, lambda sp: indicators(rec, cfg, window_revs=hunt, speed=sp)
+        ),
     }
     load_after = os.getloadavg()[0]
     total = stages["speed (tacho)"] + stages["indicators incl. resample"] + stages["order map"]
@@ -162,6 +168,15 @@ def main() -> None:
     verdict = "meets" if factor >= TARGET else "MISSES"
     print(f"full chain: {total:.3f} s CPU -> {factor:.0f}x real time ({verdict} {TARGET:.0f}x)")
     print(f"TSA + separation + indicators alone: {DURATION_S / mine:.0f}x real time")
+    wide = (
+        total
+        - stages["indicators incl. resample"]
+        + stages[f"indicators, {hunt}-rev windows + local-path"]
+    )
+    print(
+        f"full chain, {hunt}-rev windows with local-path planet averages: {wide:.3f} s CPU -> "
+        f"{DURATION_S / wide:.0f}x real time"
+    )
     best = table["planet2_fault_db"].median()
     others = table[["planet1_fault_db", "planet3_fault_db"]].median().max()
     print(f"planet-2 spall evidence (median over windows): {best:.1f} dB vs {others:.1f} dB")

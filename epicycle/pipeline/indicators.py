@@ -63,6 +63,7 @@ from epicycle.pipeline import tsa
 from epicycle.pipeline.local_separation import local_planet_averages
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.residual import OrderModel, SignalSet, decompose_rows
+from epicycle.pipeline.windows import planet_hunting_revs
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -337,8 +338,7 @@ def _window_averages(
     beta = _sensor_angle(phase, ctx, state)
     planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
-    for local in local_planet_averages(win, st, beta, ctx.settings, convergence=False):
-        tail[f"{local.name}_local_db"] = ev.planet_fault_db(local, st)
+    tail.update(_local_evidence(win, ctx, beta))
     if win.n_revs >= 4:
         tail.update(ev.spectral_evidence_db(win, carrier, st))
     else:
@@ -356,6 +356,16 @@ def _window_averages(
         sun_fault_db=ev.sun_fault_db(sun, st),
         tail=tail,
     )
+
+
+def _local_evidence(win: AngleSignal, ctx: PlanetaryContext, beta: float) -> dict[str, float]:
+    """``planet<k>_local_db`` (:mod:`.local_separation`); NaN for windows shorter than a
+    planet hunting period, whose tooth bins are not seen across the revolution."""
+    keys = [f"planet{k + 1}_local_db" for k in range(ctx.stage.n_planets)]
+    if win.n_revs < planet_hunting_revs(ctx.stage):
+        return dict.fromkeys(keys, float("nan"))
+    local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
+    return {key: ev.planet_fault_db(avg, ctx.stage) for key, avg in zip(keys, local, strict=True)}
 
 
 def _indicator_rows(

@@ -8,6 +8,7 @@ planet is credited to that planet only (see the function's docstring for the mod
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,6 +90,95 @@ def _normal_equations(
 
 def _cholesky_solve(gram: FloatArray, rhs: FloatArray) -> FloatArray:
     """Coefficients of many small normal equations at once (NaN where G is near singular).
+
+    The compiled per-cell kernel (:func:`_cells_solve_py`) when numba is installed, else
+    :func:`_cholesky_solve_numpy` (same factorisation and singularity test).
+    """
+    kernel = _cells_kernel()
+    if kernel is None:
+        return _cholesky_solve_numpy(gram, rhs)
+    p = rhs.shape[-1]
+    out = np.empty(rhs.shape)
+    kernel(
+        np.ascontiguousarray(gram.reshape(-1, p, p), dtype=np.float64),
+        np.ascontiguousarray(rhs.reshape(-1, p), dtype=np.float64),
+        MIN_BIN_RCOND,
+        out.reshape(-1, p),
+    )
+    return out
+
+
+def _cells_solve_py(gram: FloatArray, rhs: FloatArray, rcond: float, out: FloatArray) -> None:
+    """Cholesky solve of each cell's p×p system into ``out`` (NaN rows where singular)."""
+    cells, p = rhs.shape
+    low = np.empty((p, p))
+    y = np.empty(p)
+    for c in range(cells):
+        if _cell_cholesky(gram[c], rcond, low):
+            _cell_substitute(low, rhs[c], y, out[c])
+        else:
+            out[c, :] = np.nan
+
+
+def _cell_cholesky(g: FloatArray, rcond: float, low: FloatArray) -> bool:
+    """Lower Cholesky factor of ``g`` into ``low``; False when a pivot ≤ rcond·max diag."""
+    p = g.shape[0]
+    top = 0.0
+    for j in range(p):
+        top = max(top, g[j, j])
+    if top <= 0.0:
+        return False
+    for j in range(p):
+        d = g[j, j]
+        for k in range(j):
+            d -= low[j, k] * low[j, k]
+        if d <= rcond * top:
+            return False
+        low[j, j] = np.sqrt(d)
+        for i in range(j + 1, p):
+            v = g[i, j]
+            for k in range(j):
+                v -= low[i, k] * low[j, k]
+            low[i, j] = v / low[j, j]
+    return True
+
+
+def _cell_substitute(low: FloatArray, b: FloatArray, y: FloatArray, x: FloatArray) -> None:
+    """x = (L Lᵀ)⁻¹ b by forward and back substitution (``y`` is scratch)."""
+    p = b.shape[0]
+    for i in range(p):
+        v = b[i]
+        for k in range(i):
+            v -= low[i, k] * y[k]
+        y[i] = v / low[i, i]
+    for i in range(p - 1, -1, -1):
+        v = y[i]
+        for k in range(i + 1, p):
+            v -= low[k, i] * x[k]
+        x[i] = v / low[i, i]
+
+
+_CELLS_KERNEL: list[Callable[..., None] | None] = []
+
+
+def _cells_kernel() -> Callable[..., None] | None:
+    """The compiled :func:`_cells_solve_py`, or ``None`` without numba (compiled once)."""
+    if not _CELLS_KERNEL:
+        try:
+            import numba
+        except ImportError:
+            _CELLS_KERNEL.append(None)
+        else:
+            global _cell_cholesky, _cell_substitute
+            jit = numba.njit(cache=True)
+            _cell_cholesky = jit(_cell_cholesky)
+            _cell_substitute = jit(_cell_substitute)
+            _CELLS_KERNEL.append(jit(_cells_solve_py))
+    return _CELLS_KERNEL[0]
+
+
+def _cholesky_solve_numpy(gram: FloatArray, rhs: FloatArray) -> FloatArray:
+    """:func:`_cholesky_solve` in numpy.
 
     A column-by-column Cholesky factorisation vectorised over the cells, cells on the last
     (contiguous) axis (p ≤ ~8 unknowns, thousands of cells: far faster than batched LAPACK

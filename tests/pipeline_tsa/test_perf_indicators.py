@@ -32,6 +32,7 @@ from epicycle.pipeline.residual import (
     regular_signal,
     residual_signal,
 )
+from epicycle.pipeline.windows import planet_hunting_revs
 from tests.pipeline_tsa import Defects, synthetic_recording
 
 pytest.importorskip("epicycle.pipeline.resample")
@@ -106,7 +107,8 @@ def _reference_window(
     out["sun_fault_db"] = ev.sun_fault_db(sun, st)
     out["ring_fault_db"] = ev.ring_fault_db(carrier, st)
     for local in local_planet_averages(win, st, beta, ctx.settings):
-        out[f"{local.name}_local_db"] = ev.planet_fault_db(local, st)
+        long_enough = win.n_revs >= planet_hunting_revs(st)
+        out[f"{local.name}_local_db"] = ev.planet_fault_db(local, st) if long_enough else np.nan
     if win.n_revs >= 4:
         out.update(ev.spectral_evidence_db(win, carrier, st))
     else:

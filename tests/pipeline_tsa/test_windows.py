@@ -32,3 +32,17 @@ def test_default_window_is_whole_hunting_periods() -> None:
     assert default_window_revs(load_config(config_path("cantabria_b2b.toml")), 30) == 48
     with pytest.raises(ConfigError, match="gearbox"):
         default_window_revs(load_config(config_path("generic_example.toml")))
+
+
+def test_local_evidence_needs_a_hunting_period(bench_config) -> None:  # type: ignore[no-untyped-def]
+    from epicycle.pipeline import indicators
+    from tests.pipeline_tsa import Defects, synthetic_recording
+
+    rec = synthetic_recording(duration_s=5.5, defects=Defects(planet=2))
+    short = indicators(rec, bench_config, window_revs=8)
+    assert short["planet2_local_db"].isna().all()
+    full = indicators(rec, bench_config, window_revs=24)
+    db = full[[f"planet{k}_local_db" for k in (1, 2, 3)]].iloc[0]
+    # this model's transmission lobes are twice the fit's 1/N pass window: weaker, still first
+    assert db.idxmax() == "planet2_local_db"
+    assert db["planet2_local_db"] > db.drop("planet2_local_db").max() + 1.0
