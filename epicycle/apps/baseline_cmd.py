@@ -57,6 +57,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="regress indicators on speed/load before setting limits",
     )
+    add_defect_model_option(p)
+    p.add_argument("--json", action="store_true", help="print the limits summary as JSON")
+    p.set_defaults(func=run)
+
+
+def add_defect_model_option(p: argparse.ArgumentParser) -> None:
+    """``--defect-model`` of the commands that simulate faulty runs (baseline, evaluate)."""
     p.add_argument(
         "--defect-model",
         choices=("auto", "physical", "default"),
@@ -64,8 +71,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="faulty runs: the study's defect sizes through the tooth model "
         "(auto: when [gearbox.geometry] exists) or the LPM's default stiffness drops",
     )
-    p.add_argument("--json", action="store_true", help="print the limits summary as JSON")
-    p.set_defaults(func=run)
 
 
 def _read_all(paths: list[str], cfg: GearboxConfig) -> list[Any]:

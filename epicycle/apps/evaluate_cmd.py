@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from epicycle.apps.baseline_cmd import add_defect_model_option
 from epicycle.config import load_config
 from epicycle.errors import ConfigError
 
@@ -30,13 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="indicator window, carrier revolutions (default: the baseline's)",
     )
     p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
-    p.add_argument(
-        "--defect-model",
-        choices=("auto", "physical", "default"),
-        default="auto",
-        help="faulty runs: the study's defect sizes through the tooth model "
-        "(auto: when [gearbox.geometry] exists) or the LPM's default stiffness drops",
-    )
+    add_defect_model_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
