@@ -84,7 +84,11 @@ READABLE_VERSIONS = (1, 2)
 #: Windows a bin needs before it gets its own model (else the pooled bin ``all`` is used).
 MIN_BIN_SAMPLES = 30
 #: Distinct runs/recordings a bin needs (when the table says which window came from which).
-MIN_BIN_GROUPS = 40
+#: Windows of one run share its speed, load and scatter, so a bin's tail is only as good as its
+#: run count: on the LPM bench, bins of 35–45 runs (a 160-run baseline) set alarm limits 1 dB
+#: above alert and let 3–5 % of fresh healthy windows through at a 0.1 % design, while the
+#: pooled tail of 80 runs held 0–2 %. A bin gets its own model at the pooled minimum.
+MIN_BIN_GROUPS = 80
 ALL = "all"
 
 
