@@ -70,6 +70,9 @@ class FileFormat:
         The module has ``write(recording, path) -> None``.
     sniffable : bool
         The module has ``sniff(head: bytes) -> bool`` (used where suffixes are ambiguous).
+    isolate : bool
+        Read in a forked child with a time limit (:mod:`epicycle.acquisition.isolate`): the
+        library parses in C, where a damaged file can hang or crash the interpreter.
 
     Notes
     -----
@@ -83,6 +86,7 @@ class FileFormat:
     requires: tuple[str, ...] = ()
     writable: bool = False
     sniffable: bool = False
+    isolate: bool = False
 
 
 @dataclass

@@ -38,6 +38,8 @@ from numpy.typing import NDArray
 
 from epicycle.acquisition import dbc
 from epicycle.acquisition.base import ReadOptions, StreamHealth
+from epicycle.acquisition.blf_check import check_blf
+from epicycle.acquisition.log_bounds import BoundedLines, capped_frames, gzip_char_bound
 from epicycle.acquisition.units import gaps_from_nan
 from epicycle.core import Channel, Recording, SensorInfo, concatenate
 from epicycle.errors import AcquisitionError, CorruptFileError
@@ -661,11 +663,14 @@ def _reader_class(path: Path) -> tuple[Any, bool, bool]:
     return readers[suffix], gz, suffix == ".blf"
 
 
-def _open_log(path: Path, gz: bool, binary: bool) -> IO[Any]:
+def _open_log(path: Path, gz: bool, binary: bool) -> IO[Any] | BoundedLines:
     # we open the file ourselves: python-can leaks its handle when a header fails to parse
+    if binary:
+        return gzip.open(path, "rb") if gz else open(path, "rb")  # type: ignore[return-value]
     if gz:
-        return gzip.open(path, "rb" if binary else "rt")  # type: ignore[return-value]
-    return open(path, "rb") if binary else open(path, encoding="utf-8", errors="replace")
+        limit = gzip_char_bound(path)
+        return BoundedLines(gzip.open(path, "rt", encoding="utf-8", errors="replace"), path, limit)
+    return BoundedLines(open(path, encoding="utf-8", errors="replace"), path)
 
 
 def _check_blf_size(path: Path, reader: Any) -> None:
@@ -725,11 +730,15 @@ def iter_frames(path: str | Path) -> Iterator[can.Message]:
     cls, gz, binary = _reader_class(path)
     count = 0
     try:
+        # python-can's BLF loop never ends on an object of size 0: walk the file first, and
+        # stop the reader if it yields more frames than the file has objects
+        objects = check_blf(path) if binary and not gz else None
         with _open_log(path, gz, binary) as handle:
             reader = cls(handle)
             if binary and not gz:
                 _check_blf_size(path, reader)
-            for msg in reader:
+            frames = reader if objects is None else capped_frames(reader, path, objects, "objects")
+            for msg in frames:
                 count += 1
                 yield msg
             if binary:

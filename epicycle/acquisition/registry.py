@@ -15,6 +15,7 @@ name, accelerometer sensitivity, sensor metadata).
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import logging
@@ -24,6 +25,8 @@ from types import ModuleType
 from urllib.parse import urlsplit
 
 from epicycle.acquisition.base import MAX_CHANNELS, FileFormat, ReadOptions, Source, suffix_of
+from epicycle.acquisition.isolate import isolation_available, read_isolated
+from epicycle.acquisition.library_log import routed_library_logs
 from epicycle.acquisition.units import STANDARD_GRAVITY_M_PER_S2, volts_to_acceleration
 from epicycle.config import GearboxConfig, SensorSection
 from epicycle.core import Channel, Recording, SensorInfo
@@ -43,18 +46,22 @@ _PKG = "epicycle.acquisition"
 #: Every file format, in sniffing preference order (first match wins where suffixes clash).
 FORMATS: tuple[FileFormat, ...] = (
     FileFormat("uff58", (".uff", ".unv"), f"{_PKG}.uff", requires=("pyuff",), writable=True),
-    FileFormat("mat-v7.3", (".mat",), f"{_PKG}.hdf5", requires=("h5py",), sniffable=True),
+    FileFormat(
+        "mat-v7.3", (".mat",), f"{_PKG}.hdf5", requires=("h5py",), sniffable=True, isolate=True
+    ),
     FileFormat(
         "mat-v5", (".mat",), f"{_PKG}.matlab", requires=("scipy",), writable=True, sniffable=True
     ),
     FileFormat("csv", (".csv", ".csv.gz"), f"{_PKG}.csv_io", requires=("pandas",), writable=True),
     FileFormat("wav", (".wav",), f"{_PKG}.wav", requires=("scipy",), writable=True),
-    FileFormat("hdf5", (".h5", ".hdf5"), f"{_PKG}.hdf5", requires=("h5py",), writable=True),
+    FileFormat(
+        "hdf5", (".h5", ".hdf5"), f"{_PKG}.hdf5", requires=("h5py",), writable=True, isolate=True
+    ),
     FileFormat(
         "parquet", (".parquet", ".pq"), f"{_PKG}.parquet_io", requires=("pyarrow",), writable=True
     ),
     FileFormat("tdms", (".tdms",), f"{_PKG}.tdms", requires=("nptdms",)),
-    FileFormat("mdf4", (".mf4", ".mdf"), f"{_PKG}.mdf4", requires=("asammdf",)),
+    FileFormat("mdf4", (".mf4", ".mdf"), f"{_PKG}.mdf4", requires=("asammdf",), isolate=True),
     FileFormat(
         "can-log",
         (".blf", ".asc", ".asc.gz", ".trc", ".log"),
@@ -181,7 +188,15 @@ def _merged_options(options: ReadOptions | None, config: GearboxConfig | None) -
 def _call_reader(fmt: FileFormat, path: Path, options: ReadOptions) -> Recording:
     module = adapter(fmt)
     try:
-        rec = module.read(path, options)
+        # asammdf prints channel dumps to stdout on bad blocks: keep them off the terminal
+        stdout = fmt.name == "mdf4"
+        with routed_library_logs(logging.getLogger(fmt.module), capture_stdout=stdout):
+            if fmt.isolate and isolation_available():
+                rec = read_isolated(
+                    functools.partial(module.read, path, options), path, fmt.requires[0]
+                )
+            else:
+                rec = module.read(path, options)
     except EpicycleError:
         raise
     except (MemoryError, RecursionError) as err:

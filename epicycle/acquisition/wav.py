@@ -70,6 +70,11 @@ def _description(chunks: dict[bytes, bytes], path: Path) -> dict[str, Any] | Non
 
 
 def _full_scale(data: np.ndarray) -> np.ndarray:
+    with np.errstate(all="ignore"):  # non-finite float samples are refused by make_channel
+        return _to_float(data)
+
+
+def _to_float(data: np.ndarray) -> np.ndarray:
     if data.dtype == np.uint8:
         return (data.astype(np.float64) - 128.0) / 128.0
     if np.issubdtype(data.dtype, np.integer):

@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from epicycle.apps.batch import add_batch_options, batch_mapper
 from epicycle.config import GearboxConfig, load_config
 from epicycle.errors import ConfigError
 
@@ -58,6 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="regress indicators on speed/load before setting limits",
     )
     add_defect_model_option(p)
+    add_batch_options(p)
     p.add_argument("--json", action="store_true", help="print the limits summary as JSON")
     p.set_defaults(func=run)
 
@@ -95,7 +97,7 @@ def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
         pfa_alert=rules.pfa_alert,
         pfa_alarm=rules.pfa_alarm,
     )
-    return monte_carlo_baseline(cfg, st, rules=rules)
+    return monte_carlo_baseline(cfg, st, rules=rules, mapper=batch_mapper(args))
 
 
 def build(args: argparse.Namespace) -> Any:

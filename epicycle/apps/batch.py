@@ -8,6 +8,7 @@ else is caught here and reported as an internal error of that item.
 
 from __future__ import annotations
 
+import argparse
 import glob
 import logging
 import os
@@ -19,7 +20,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, TypeVar
 
-from epicycle.errors import EpicycleError
+from epicycle.errors import ConfigError, EpicycleError
 
 log = logging.getLogger(__name__)
 
@@ -174,3 +175,47 @@ def _run_dask(
 def default_workers() -> int:
     """Cores available to this process."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def add_batch_options(p: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler`` of the commands that run many independent items."""
+    p.add_argument("--workers", type=int, default=1, help="worker processes")
+    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port, or 'local'")
+
+
+#: Modules a Monte-Carlo worker needs warm (imported once by the fork server).
+MONTE_CARLO_PRELOAD = ("epicycle.rules.montecarlo", "epicycle.models", "epicycle.pipeline")
+
+
+def batch_mapper(
+    args: argparse.Namespace, label: str = "cases"
+) -> Callable[[Callable[[T], R], Sequence[T]], list[R]] | None:
+    """A mapper running on the engine ``--workers``/``--scheduler`` ask for (None: serial).
+
+    The mapper keeps input order, so a seeded Monte-Carlo gives the same table on any
+    engine. An item that fails stops the run with the item's error, as it would serially.
+    """
+    workers, scheduler = int(args.workers), args.scheduler
+    if workers < 1:
+        raise ConfigError("--workers", f"must be >= 1, got {workers}")
+    if workers == 1 and scheduler is None:
+        return None
+
+    def mapper(func: Callable[[T], R], items: Sequence[T]) -> list[R]:
+        pairs = run_batch(
+            func,
+            items,
+            workers=workers,
+            scheduler=scheduler,
+            label=label,
+            preload=MONTE_CARLO_PRELOAD,
+        )
+        for index, (_, error) in enumerate(pairs):
+            if error is None:
+                continue
+            if error.startswith("internal error"):  # already logged with its traceback
+                raise RuntimeError(f"{label} item {index}: {error}")
+            raise EpicycleError(f"{label} item {index}: {error}")
+        return [result for result, _ in pairs]  # type: ignore[misc]
+
+    return mapper

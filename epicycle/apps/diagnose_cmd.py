@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from epicycle import __version__
-from epicycle.apps.batch import InputItem, expand_inputs, run_batch
+from epicycle.apps.batch import InputItem, add_batch_options, expand_inputs, run_batch
 from epicycle.config import GearboxConfig, OperatingSection, load_config
 from epicycle.errors import ConfigError, EpicycleError
 
@@ -44,8 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write the diagnosis list to OUT ('-' = stdout)",
     )
     p.add_argument("--report", metavar="DIR", help="write report pages, figures and tables")
-    p.add_argument("--workers", type=int, default=1, help="worker processes")
-    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port, or 'local'")
+    add_batch_options(p)
     p.add_argument(
         "--baseline-runs",
         type=int,
@@ -181,15 +180,24 @@ def verdict_line(record: Mapping[str, Any]) -> str:
     name = record.get("recording", "?")
     if "error" in record:
         return f"ERROR    {name}: {record['error']}"
-    op = record.get("operating", {})
-    findings = record.get("findings", [])
+    op = record.get("operating") or {}
+    findings = record.get("findings") or []
     lead = ""
     if findings:
         f = findings[0]
-        where = f"planet {f['planet']}" if f.get("planet") else f.get("component", "?")
-        lead = f" — {where}: {f.get('indicator')} = {f.get('value', 0):.3g}"
-    rpm = f"{op.get('rpm_min', 0):.0f}–{op.get('rpm_max', 0):.0f} rpm {op.get('regime', '')}"
-    return f"{record.get('verdict', '?').upper():<8} {name} ({rpm}){lead}"
+        where = f"planet {f['planet']}" if f.get("planet") else f.get("component") or "?"
+        lead = f" — {where}: {f.get('indicator')} = {_number(f.get('value'), '.3g')}"
+    lo, hi = op.get("rpm_min"), op.get("rpm_max")
+    # generic mode (no tacho, no gear train) has no speed: say so instead of failing
+    speed = "speed unknown" if lo is None and hi is None else f"{_number(lo)}–{_number(hi)} rpm"
+    regime = op.get("regime") or ""
+    rpm = f"{speed} {regime}".strip()
+    return f"{str(record.get('verdict') or '?').upper():<8} {name} ({rpm}){lead}"
+
+
+def _number(value: Any, spec: str = ".0f") -> str:
+    """``value`` formatted with ``spec``, or ``?`` when it is missing or not a number."""
+    return format(value, spec) if isinstance(value, int | float) else "?"
 
 
 def format_summary(records: Sequence[Mapping[str, Any]]) -> str:

@@ -6,6 +6,7 @@ import argparse
 import json
 
 from epicycle.apps.baseline_cmd import add_defect_model_option
+from epicycle.apps.batch import add_batch_options, batch_mapper
 from epicycle.config import load_config
 from epicycle.errors import ConfigError
 
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
     add_defect_model_option(p)
+    add_batch_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -57,7 +59,13 @@ def run(args: argparse.Namespace) -> int:
         defect_model=args.defect_model,
     )
     report = evaluate(
-        cfg, base, cases=args.cases, seed=args.seed, rules=load_rules(args.rules), settings=st
+        cfg,
+        base,
+        cases=args.cases,
+        seed=args.seed,
+        rules=load_rules(args.rules),
+        settings=st,
+        mapper=batch_mapper(args),
     )
     print(json.dumps(report.to_json_dict(), indent=2) if args.json else report.format())
     return 0

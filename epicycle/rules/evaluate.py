@@ -34,6 +34,7 @@ from epicycle.rules.identify import LinearClassifier, identify, label_of
 from epicycle.rules.montecarlo import (
     DefectModel,
     Extractor,
+    Mapper,
     MonteCarloSettings,
     Simulator,
     load_range,
@@ -292,8 +293,12 @@ def evaluate(
     settings: MonteCarloSettings | None = None,
     simulate: Simulator | None = None,
     extract: Extractor | None = None,
+    mapper: Mapper | None = None,
 ) -> EvaluationReport:
     """Simulate ``cases`` fresh healthy cases and as many per fault, then evaluate.
+
+    ``mapper`` runs the cases (:func:`~epicycle.rules.montecarlo.run_cases`), e.g. on a
+    process pool; the report does not depend on it.
 
     Faulty cases are at the largest of ``settings.severities`` (1: the study's defects) with
     ``settings.defect_model`` (:class:`~epicycle.rules.montecarlo.DefectModel`).
@@ -313,6 +318,7 @@ def evaluate(
         extract=extract,
         window_revs=st.window_revs,
         defect_model=defects,
+        mapper=mapper,
     )
     report = evaluate_tables(base, table, cfg, rules)
     doc = defects.describe(cfg, st.faults, (severity,), load_range(cfg))

@@ -58,6 +58,8 @@ log = logging.getLogger(__name__)
 
 Simulator = Callable[..., Recording]
 Extractor = Callable[[Recording, GearboxConfig], pd.DataFrame]
+#: Runs a one-case function over cases, results in case order (serial, pool, cluster).
+Mapper = Callable[[Callable[["Case"], pd.DataFrame | None], Sequence["Case"]], list[Any]]
 
 #: Component (and planet) that carries each simulated fault (SPEC §3: planet 1 of the test set).
 FAULT_COMPONENT: dict[str, tuple[str, int | None]] = {
@@ -439,6 +441,51 @@ def case_duration_s(
     return float(min(max(duration_s, needed), max_factor * duration_s))
 
 
+def _case_table(
+    case: Case,
+    *,
+    cfg: GearboxConfig,
+    duration_s: float,
+    fs_hz: float,
+    simulate: Simulator | None,
+    extract: Extractor | None,
+    window_revs: int | None,
+    defect_model: DefectModel | None,
+) -> pd.DataFrame | None:
+    """Indicator rows of one case with its truth columns; None when it gives no window.
+
+    A pure function of its arguments (the case carries its own seed), so cases can run in
+    any order and on any worker with the same result.
+    """
+    ext = extract or _default_extractor(window_revs)
+    length = case_duration_s(cfg, case, duration_s, window_revs)
+    rec = simulate_case(
+        cfg, case, duration_s=length, fs_hz=fs_hz, simulate=simulate, defect_model=defect_model
+    )
+    comp, planet = FAULT_COMPONENT.get(case.fault, ("unknown", None))
+    try:
+        raw = ext(rec, cfg)
+    except SignalError as err:
+        # e.g. a slow case with fewer carrier revolutions than one window: the same
+        # recording would be refused in service, so it carries no H0 information
+        log.warning("case %d (%s, %s) skipped: %s", case.index, case.regime, case.fault, err)
+        return None
+    log.debug("case %d (%s, %s) → %d windows", case.index, case.regime, case.fault, len(raw))
+    return raw.assign(
+        case=case.index,
+        seed=case.seed,
+        fault=case.fault,
+        severity=case.severity,
+        component_true=comp,
+        planet_true=planet if planet is not None else -1,
+    )
+
+
+def serial_map(func: Callable[[Case], pd.DataFrame | None], cases: Sequence[Case]) -> list[Any]:
+    """The default :data:`Mapper`: ``func`` over ``cases`` in this process, in order."""
+    return [func(case) for case in cases]
+
+
 def run_cases(
     cfg: GearboxConfig,
     cases: Sequence[Case],
@@ -449,44 +496,33 @@ def run_cases(
     extract: Extractor | None = None,
     window_revs: int | None = 4,
     defect_model: DefectModel | None = None,
+    mapper: Mapper | None = None,
 ) -> pd.DataFrame:
     """Indicator rows of every case, with ``case``, ``seed``, ``fault``, ``severity`` and the
     true ``component_true`` / ``planet_true`` columns.
 
     ``extract`` defaults to the pipeline's ``indicators(rec, cfg, window_revs=window_revs)``;
     ``defect_model`` (default: ``simulate()``'s own drops) gives the faulty cases' defects.
+    ``mapper`` runs the per-case function over the cases (default :func:`serial_map`; the
+    CLI passes its process-pool / Dask engine); it must return results in case order, and
+    then the table does not depend on where a case ran.
     """
-    ext = extract or _default_extractor(window_revs)
-    tables = []
-    skipped = 0
-    for case in cases:
-        length = case_duration_s(cfg, case, duration_s, window_revs)
-        rec = simulate_case(
-            cfg, case, duration_s=length, fs_hz=fs_hz, simulate=simulate, defect_model=defect_model
-        )
-        comp, planet = FAULT_COMPONENT.get(case.fault, ("unknown", None))
-        try:
-            raw = ext(rec, cfg)
-        except SignalError as err:
-            # e.g. a slow case with fewer carrier revolutions than one window: the same
-            # recording would be refused in service, so it carries no H0 information
-            log.warning("case %d (%s, %s) skipped: %s", case.index, case.regime, case.fault, err)
-            skipped += 1
-            continue
-        table = raw.assign(
-            case=case.index,
-            seed=case.seed,
-            fault=case.fault,
-            severity=case.severity,
-            component_true=comp,
-            planet_true=planet if planet is not None else -1,
-        )
-        tables.append(table)
-        log.debug("case %d (%s, %s) → %d windows", case.index, case.regime, case.fault, len(table))
+    func = functools.partial(
+        _case_table,
+        cfg=cfg,
+        duration_s=duration_s,
+        fs_hz=fs_hz,
+        simulate=simulate,
+        extract=extract,
+        window_revs=window_revs,
+        defect_model=defect_model,
+    )
+    results = (mapper or serial_map)(func, cases)
+    tables = [t for t in results if t is not None]
     if not tables:
         raise SignalError(f"no case of {len(cases)} gave indicator windows")
     out = pd.concat(tables, ignore_index=True)
-    out.attrs["skipped_cases"] = skipped
+    out.attrs["skipped_cases"] = len(results) - len(tables)
     return out
 
 
@@ -555,8 +591,13 @@ def monte_carlo_baseline(
     rules: RuleSet | None = None,
     simulate: Simulator | None = None,
     extract: Extractor | None = None,
+    mapper: Mapper | None = None,
 ) -> Baseline:
-    """LPM baseline: healthy Monte-Carlo → limits; faulty runs → PD and the classifier."""
+    """LPM baseline: healthy Monte-Carlo → limits; faulty runs → PD and the classifier.
+
+    ``mapper`` runs the cases (see :func:`run_cases`); the baseline is the same for any
+    mapper that keeps case order.
+    """
     st = settings or MonteCarloSettings()
     st = replace(st, window_revs=st.window_for(cfg))
     rules = rules or load_rules()
@@ -570,6 +611,7 @@ def monte_carlo_baseline(
         extract=extract,
         window_revs=st.window_revs,
         defect_model=defects,
+        mapper=mapper,
     )
     healthy = run(plan_cases(cfg, st.runs, seed=st.seed))
     faulty = run(
