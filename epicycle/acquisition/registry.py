@@ -187,6 +187,10 @@ def _merged_options(options: ReadOptions | None, config: GearboxConfig | None) -
 
 def _call_reader(fmt: FileFormat, path: Path, options: ReadOptions) -> Recording:
     module = adapter(fmt)
+    for package in fmt.requires:
+        # imported before the routing starts, so that the loggers a library creates (and
+        # the console handlers it attaches) at import are routed too
+        importlib.import_module(package)
     try:
         # asammdf prints channel dumps to stdout on bad blocks: keep them off the terminal
         stdout = fmt.name == "mdf4"

@@ -22,6 +22,7 @@ import os
 import random
 import resource
 import struct
+import sys
 import tempfile
 import time
 from collections import Counter
@@ -185,14 +186,28 @@ def _worker(conn: Connection) -> None:
     root = logging.getLogger()
     root.handlers[:] = [handler]
     root.setLevel(logging.WARNING)
+    # libraries attach console handlers of their own (npTDMS, asammdf): count what every
+    # stream handler would print, and what is printed to stdout, as the terminal would see
+    shown = [0]
+    emit = logging.StreamHandler.emit
+
+    def counting_emit(self: logging.StreamHandler, record: logging.LogRecord) -> None:  # type: ignore[type-arg]
+        shown[0] += len(self.format(record)) + 1
+        if self is handler:
+            emit(self, record)
+
+    logging.StreamHandler.emit = counting_emit  # type: ignore[method-assign]
+    printed = io.StringIO()
+    sys.stdout = printed
     while True:
         try:
             job = conn.recv()
         except EOFError:
             return
         path, dbc = job
-        sink.seek(0)
-        sink.truncate()
+        shown[0] = 0
+        printed.seek(0)
+        printed.truncate()
         try:
             rec = read(path, options=ReadOptions(dbc=dbc))
             check_invariants(rec)
@@ -201,7 +216,7 @@ def _worker(conn: Connection) -> None:
             answer = ("error", f"{type(err).__name__}: {str(err)[:200]}")
         except BaseException as err:
             answer = ("escape", f"{type(err).__name__}: {str(err)[:300]}")
-        conn.send((*answer, len(sink.getvalue())))
+        conn.send((*answer, shown[0] + len(printed.getvalue())))
 
 
 class Watched:
