@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from epicycle.acquisition.base import ReadOptions
+from epicycle.acquisition.base import MAX_CHANNELS, MAX_SAMPLES_PER_CHANNEL, ReadOptions
 from epicycle.acquisition.csv_io import frame_to_recording, table_of
 from epicycle.acquisition.units import SI_UNIT_OF
 from epicycle.core import Recording
@@ -39,6 +39,17 @@ def _description(schema_meta: dict[bytes, bytes] | None) -> dict[str, Any] | Non
     return desc if isinstance(desc, dict) and desc.get("format") == MAGIC else None
 
 
+def _check_footer(meta: Any, path: Path) -> None:
+    """Rows and columns the footer announces must fit the channel/sample caps.
+
+    pyarrow allocates the whole table from these counts before any value is checked.
+    """
+    if not 0 < meta.num_columns <= MAX_CHANNELS + 1:
+        raise CorruptFileError(str(path), "footer", f"{meta.num_columns} columns announced")
+    if not 0 <= meta.num_rows <= MAX_SAMPLES_PER_CHANNEL:
+        raise CorruptFileError(str(path), "footer", f"{meta.num_rows} rows announced")
+
+
 def read(path: Path, options: ReadOptions) -> Recording:
     """Read a Parquet table as a recording.
 
@@ -53,6 +64,7 @@ def read(path: Path, options: ReadOptions) -> Recording:
     import pyarrow.parquet as pq
 
     try:
+        _check_footer(pq.read_metadata(path), path)
         table = pq.read_table(path)
     except (pa.ArrowException, OSError) as err:
         raise CorruptFileError(str(path), None, f"not a readable Parquet file: {err}") from err

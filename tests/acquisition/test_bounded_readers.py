@@ -345,3 +345,17 @@ def test_recording_channels_survive_the_isolation_json(tmp_path: Path) -> None:
     out = isolate.read_isolated(lambda: rec, tmp_path, "t", timeout_s=30.0)
     assert out["a/b [x]"].gaps == ((1, 2),)
     assert out.metadata["k"] == 1.5
+
+
+def test_parquet_footer_announcing_too_many_columns_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from epicycle.acquisition import parquet_io
+
+    path = tmp_path / "r.parquet"
+    write(make_recording(), path)
+    assert read(path).channel_names == ["acc_ring", "tacho", "motor speed"]
+    monkeypatch.setattr(parquet_io, "MAX_CHANNELS", 2)  # the file has 4 columns (with time)
+    with pytest.raises(CorruptFileError, match="4 columns announced") as info:
+        read(path)
+    assert info.value.offset == "footer"
