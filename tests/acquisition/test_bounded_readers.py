@@ -97,18 +97,21 @@ def test_real_blf_pass_the_walk_and_read_every_frame(
     assert objects >= read_frames
 
 
-def _blf_with_inner_object(size_field: int, compress: bool) -> bytes:
-    """A minimal BLF: file header, one container holding one object with ``size_field``."""
-    inner = struct.pack("<4sHHLL", b"LOBJ", 32, 1, size_field, 86) + bytes(16) + bytes(24)
+def _blf(inner: bytes, *, compress: bool, declared: int | None = None) -> bytes:
+    """A minimal BLF: file header and one log container holding ``inner``."""
     payload = zlib.compress(inner) if compress else inner
-    container = struct.pack("<H6xL4x", 2 if compress else 0, len(inner)) + payload
+    size = len(inner) if declared is None else declared
+    container = struct.pack("<H6xL4x", 2 if compress else 0, size) + payload
     outer = struct.pack("<4sHHLL", b"LOBJ", 16, 1, 16 + len(container), 10) + container
     outer += bytes(len(outer) % 4)
-    size = 144 + len(outer)
-    header = struct.pack(
-        "<4sLBBBBBBBBQQLL8H8H", b"LOGG", 144, 5, 0, 0, 0, 0, 0, 0, 0, size, 0, 1, 0, *[0] * 16
-    )
+    fields = (b"LOGG", 144, 5, 0, 0, 0, 0, 0, 0, 0, 144 + len(outer), 0, 1, 0, *[0] * 16)
+    header = struct.pack("<4sLBBBBBBBBQQLL8H8H", *fields)
     return header + bytes(144 - len(header)) + outer
+
+
+def _object(size_field: int) -> bytes:
+    """A CAN-message object (type 86) whose size field says ``size_field``."""
+    return struct.pack("<4sHHLL", b"LOBJ", 32, 1, size_field, 86) + bytes(40)
 
 
 @pytest.mark.parametrize("compress", [False, True])
@@ -116,40 +119,17 @@ def test_blf_object_of_size_zero_is_refused_compressed_or_not(
     tmp_path: Path, compress: bool
 ) -> None:
     path = tmp_path / "zero.blf"
-    path.write_bytes(_blf_with_inner_object(0, compress))
+    path.write_bytes(_blf(_object(0), compress=compress))
     with pytest.raises(CorruptFileError, match="0 bytes"):
         blf_check.check_blf(path)
     good = tmp_path / "good.blf"
-    good.write_bytes(_blf_with_inner_object(56, compress))
+    good.write_bytes(_blf(_object(56), compress=compress))
     assert blf_check.check_blf(good) == 1
 
 
 def test_blf_container_that_inflates_past_its_size_is_refused(tmp_path: Path) -> None:
-    inner = b"LOBJ" + bytes(10_000_000)
-    payload = zlib.compress(inner)
-    container = struct.pack("<H6xL4x", 2, 1000) + payload  # declares 1000 bytes
-    outer = struct.pack("<4sHHLL", b"LOBJ", 16, 1, 16 + len(container), 10) + container
-    outer += bytes(len(outer) % 4)
-    header = struct.pack(
-        "<4sLBBBBBBBBQQLL8H8H",
-        b"LOGG",
-        144,
-        5,
-        0,
-        0,
-        0,
-        0,
-        0,
-        0,
-        0,
-        144 + len(outer),
-        0,
-        1,
-        0,
-        *[0] * 16,
-    )
     path = tmp_path / "bomb.blf"
-    path.write_bytes(header + bytes(144 - len(header)) + outer)
+    path.write_bytes(_blf(b"LOBJ" + bytes(10_000_000), compress=True, declared=1000))
     with pytest.raises(CorruptFileError, match="inflates past 1000 bytes"):
         blf_check.check_blf(path)
 
