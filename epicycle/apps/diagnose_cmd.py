@@ -23,7 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from epicycle import __version__
-from epicycle.apps.batch import InputItem, add_batch_options, expand_inputs, run_batch
+from epicycle.apps.batch import (
+    InputItem,
+    add_batch_options,
+    batch_mapper,
+    expand_inputs,
+    run_batch,
+)
 from epicycle.config import GearboxConfig, OperatingSection, load_config
 from epicycle.errors import ConfigError, EpicycleError
 
@@ -245,7 +251,9 @@ def _cached_baseline(
         args.baseline_runs,
         path,
     )
-    base = monte_carlo_baseline(full, MonteCarloSettings(runs=args.baseline_runs))
+    # the cases run on the engine the diagnosis itself was given (same result as serial)
+    mapper = batch_mapper(args)
+    base = monte_carlo_baseline(full, MonteCarloSettings(runs=args.baseline_runs), mapper=mapper)
     path.parent.mkdir(parents=True, exist_ok=True)
     base.save(path)
     return str(path)
