@@ -25,6 +25,7 @@ import select
 import signal
 import struct
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -172,7 +173,11 @@ def read_isolated(
     """
     limit = timeout_for(path) if timeout_s is None else timeout_s
     rfd, wfd = os.pipe()
-    pid = os.fork()
+    with warnings.catch_warnings():
+        # Python >= 3.12 warns when forking a process that runs threads (a lock held by
+        # another thread would deadlock the child): here the time limit ends that case too
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
     if pid == 0:  # pragma: no cover - the child's coverage is not collected
         os.close(rfd)
         code = 0
