@@ -115,6 +115,11 @@ class Outcome:
 
     def note(self, kind: str, detail: str) -> None:
         self.counts[kind] += 1
+        # errors produced by the isolation of C-library readers (time limit, dead child)
+        if kind == "error" and "did not finish reading within" in detail:
+            self.counts["error_time_limit"] += 1
+        if kind == "error" and "crashed on this file" in detail:
+            self.counts["error_reader_crashed"] += 1
         if kind != "read" and len(self.examples.setdefault(kind, [])) < 5:
             self.examples[kind].append(detail)
 
@@ -122,8 +127,10 @@ class Outcome:
         """JSON-ready summary."""
         return {
             "family": self.family,
-            "mutations": sum(self.counts.values()),
+            "mutations": sum(self.counts[k] for k in ("error", "read", "hang", "crash", "escape")),
             "clear_errors": self.counts["error"],
+            "of_which_time_limit": self.counts["error_time_limit"],
+            "of_which_reader_crashed": self.counts["error_reader_crashed"],
             "reads": self.counts["read"],
             "hangs": self.counts["hang"],
             "crashes": self.counts["crash"],
