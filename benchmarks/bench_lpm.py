@@ -2,8 +2,9 @@
 
 Cases: the study's 72-DOF back-to-back bench (3d) and a planar single set (18 DOF), 10 s at a
 20 480 Hz step. Reference: a straightforward Newmark that assembles K(t) and calls
-``numpy.linalg.solve`` every step (:func:`epicycle.models.integrate.newmark_direct`), run on a
-shorter span and extrapolated linearly in the number of steps.
+``numpy.linalg.solve`` every step
+(:func:`epicycle.models.solver.integrate.newmark_direct`), run on a shorter span and
+extrapolated linearly in the number of steps.
 Targets: ≥ 10× real time (bench), ≥ 100× (planar set), ≥ 10× faster than the reference.
 Wall-clock times are reported with the process CPU time of the same calls: on a shared
 machine the wall clock also counts the waits for a core, the CPU time only the run's own work.
@@ -19,13 +20,11 @@ from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig, load_config
 from epicycle.models import simulate
-from epicycle.models.assembly import mesh_force_per_nm
-from epicycle.models.defects import defects_for
-from epicycle.models.integrate import NewmarkSystem, newmark_direct, small_blas
-from epicycle.models.mesh import MeshStiffness, build_laws
-from epicycle.models.params import Variant
-from epicycle.models.scenarios import build_scenario
-from epicycle.models.simulate import (
+from epicycle.models.lpm.assembly import mesh_force_per_nm
+from epicycle.models.lpm.defects import defects_for
+from epicycle.models.lpm.mesh import MeshStiffness, build_laws
+from epicycle.models.lpm.params import Variant
+from epicycle.models.lpm.simulate import (
     FloatArray,
     Model,
     Motion,
@@ -37,6 +36,8 @@ from epicycle.models.simulate import (
     run_model,
     system_matrices,
 )
+from epicycle.models.scenarios import build_scenario
+from epicycle.models.solver.integrate import NewmarkSystem, newmark_direct, small_blas
 from epicycle.resources import config_path
 
 DURATION_S = 10.0

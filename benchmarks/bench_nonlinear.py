@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from epicycle.config import load_config
-from epicycle.models import nonlinear as nl
-from epicycle.models import nr_newmark
+from epicycle.models.nonlinear import model as nl
+from epicycle.models.nonlinear import nr_newmark
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "cantabria_b2b.toml"
 FS_HZ = 20_000.0

@@ -124,11 +124,11 @@ def main() -> None:
     if importlib.util.find_spec("epicycle.pipeline.resample") is None:
         print("bench_pipeline: skipped, epicycle.pipeline.resample is missing")
         return
-    from epicycle.pipeline import tsa
-    from epicycle.pipeline.indicators import indicators, track_carrier
+    from epicycle.pipeline.indicator_table import indicators, track_carrier
     from epicycle.pipeline.spectra import order_map
-    from epicycle.pipeline.speed import speed_profile
-    from epicycle.pipeline.windows import default_window_revs
+    from epicycle.pipeline.speed.tacho import speed_profile
+    from epicycle.pipeline.tsa import averages as tsa
+    from epicycle.pipeline.tsa.windows import default_window_revs
 
     cfg = load_config(CONFIG)
     rec = run_up_recording()

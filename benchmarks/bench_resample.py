@@ -26,7 +26,7 @@ from scipy.interpolate import CubicSpline
 from epicycle.core import Channel, Recording
 from epicycle.pipeline.resample import bandlimited_interpolate, order_track
 from epicycle.pipeline.spectra import order_map
-from epicycle.pipeline.speed import detect_edges, profile_from_edges
+from epicycle.pipeline.speed.tacho import detect_edges, profile_from_edges
 
 FS_HZ = 25_600.0
 DURATION_S = 60.0

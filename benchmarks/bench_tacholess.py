@@ -26,8 +26,8 @@ import numpy as np
 
 from epicycle.config import load_config
 from epicycle.core import Channel, Recording, SpeedProfile
-from epicycle.pipeline.speed import speed_profile
-from epicycle.pipeline.tacholess import tacholess_from_config, tacholess_profile
+from epicycle.pipeline.speed.tacho import speed_profile
+from epicycle.pipeline.speed.tacholess import tacholess_from_config, tacholess_profile
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cantabria_b2b.toml"
 FS_HZ = 20_480.0

@@ -77,7 +77,7 @@ class Job:
 
 @functools.lru_cache(maxsize=4)
 def _load(config: str, baseline: str | None, rules: str | None) -> tuple[Any, Any, Any, bool]:
-    from epicycle.models.default_lpm import with_default_lpm
+    from epicycle.models.lpm.default_lpm import with_default_lpm
     from epicycle.rules import load_baseline, load_rules
 
     cfg = load_config(config)
@@ -222,7 +222,7 @@ def _cached_baseline(
             "generic mode (no [gearbox]) needs a commissioned baseline: run "
             "`epicycle baseline --config C --from-recordings FILES... --out B.json`",
         )
-    from epicycle.models.default_lpm import with_default_lpm
+    from epicycle.models.lpm.default_lpm import with_default_lpm
 
     full, _ = with_default_lpm(cfg)
     full = _cover_recordings(full, [i.path for i in items if i.error is None])
@@ -247,7 +247,7 @@ def _cover_recordings(cfg: GearboxConfig, paths: Sequence[str]) -> GearboxConfig
     """Widen ``[operating]`` to the rpm range actually seen in the recordings (input shaft)."""
     from epicycle.acquisition import read
     from epicycle.kinematics import GearTrain
-    from epicycle.pipeline.speed import speed_profile
+    from epicycle.pipeline.speed.tacho import speed_profile
 
     train = GearTrain.from_config(cfg)
     lo, hi = float("inf"), 0.0

@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the mode table or the JSON object of ARCHITECTURE.md."""
-    from epicycle.models.modal import modal
+    from epicycle.models.lpm.modal import modal
 
     cfg = load_config(args.config)
     modes = modal(cfg, variant=args.dof, bench=False if args.single_set else None)

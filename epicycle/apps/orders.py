@@ -19,7 +19,7 @@ from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
 from epicycle.pipeline.resample import order_track
 from epicycle.pipeline.spectra import OrderMap, OrderSpectrum, order_map, order_spectrum
-from epicycle.pipeline.speed import speed_profile
+from epicycle.pipeline.speed.tacho import speed_profile
 
 #: Peaks listed in the JSON (ARCHITECTURE: at least 20).
 N_PEAKS = 20

@@ -146,8 +146,8 @@ def _gearbox_figures(
 
 
 def _averages(rec: Recording, cfg: GearboxConfig, channel: str, prof: Any) -> dict[str, np.ndarray]:
-    from epicycle.pipeline import tsa
     from epicycle.pipeline.resample import order_track
+    from epicycle.pipeline.tsa import averages as tsa
 
     train = GearTrain.from_config(cfg)
     stage = train.stage

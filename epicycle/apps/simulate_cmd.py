@@ -3,7 +3,7 @@
 ``--model lpm`` (default) runs the linear lumped-parameter model (planar/3d/torsional/bench);
 ``--model nonlinear`` the non-linear torsional model (Hertzian contact, contact loss,
 Newton–Raphson Newmark). ``--defect`` gives a defect with physical sizes (syntax in
-:func:`epicycle.models.crack_spall.parse_defect`, e.g. ``crack:length_mm=5.7,angle_deg=70``);
+:func:`epicycle.models.tooth.crack_spall.parse_defect`, e.g. ``crack:length_mm=5.7,angle_deg=70``);
 for the linear model it is turned into the equivalent stiffness drop by the tooth model.
 ``--scenario S.toml`` reads the regime, fault and acquisition settings from a scenario file
 (:mod:`epicycle.models.scenario_file`); options given on the command line override its keys.
@@ -100,7 +100,7 @@ def scenario_of(args: argparse.Namespace) -> ScenarioSpec:
 
 
 def _parsed_defect(args: argparse.Namespace) -> Any:
-    from epicycle.models.crack_spall import parse_defect
+    from epicycle.models.tooth.crack_spall import parse_defect
 
     return parse_defect(args.defect) if args.defect else None
 
@@ -108,7 +108,7 @@ def _parsed_defect(args: argparse.Namespace) -> Any:
 def _simulate_nonlinear(
     cfg: GearboxConfig, args: argparse.Namespace, spec: ScenarioSpec | None = None
 ) -> Recording:
-    from epicycle.models.nonlinear import simulate_nonlinear
+    from epicycle.models.nonlinear.model import simulate_nonlinear
 
     spec = scenario_of(args) if spec is None else spec
     if spec.load_points is not None or spec.speed_points is not None:
@@ -144,7 +144,7 @@ def _simulate_lpm(
 
 def _equivalent(cfg: GearboxConfig, physical: Any, args: argparse.Namespace, load_nm: float) -> Any:
     """LPM stiffness drop of a physical defect at the run's mean mesh force."""
-    from epicycle.models.physical_defects import equivalent_drop
+    from epicycle.models.lpm.physical_defects import equivalent_drop
 
     if cfg.gearbox is None or cfg.lpm is None:
         raise ConfigError("--defect", "physical defects need [gearbox] and [lpm] sections")

@@ -11,7 +11,7 @@ Stable entry points (ARCHITECTURE.md "Python API")::
 from __future__ import annotations
 
 from epicycle.pipeline.envelope import envelope_spectrum, fast_kurtogram
-from epicycle.pipeline.indicators import indicators
+from epicycle.pipeline.indicator_table import indicators
 from epicycle.pipeline.resample import order_track
 from epicycle.pipeline.spectra import (
     order_dft,
@@ -20,9 +20,9 @@ from epicycle.pipeline.spectra import (
     order_spectrum,
     stft_map,
 )
-from epicycle.pipeline.speed import shaft_profile, speed_profile
+from epicycle.pipeline.speed.tacho import shaft_profile, speed_profile
 from epicycle.pipeline.streaming import IndicatorStream, StreamSettings
-from epicycle.pipeline.tsa import carrier_tsa, planet_averages, separate, sun_average
+from epicycle.pipeline.tsa.averages import carrier_tsa, planet_averages, separate, sun_average
 from epicycle.pipeline.vold_kalman import vold_kalman
 
 __all__ = [

@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 from epicycle.core import AngleSignal, FloatArray
 from epicycle.errors import SignalError
 from epicycle.kinematics import PlanetaryStage, classify_phasing, hann_lobe_spectrum
-from epicycle.pipeline.tsa import SyncAverage, mesh_per_carrier_rev
+from epicycle.pipeline.tsa.averages import SyncAverage, mesh_per_carrier_rev
 
 #: Highest mesh harmonic whose neighbourhood holds evidence (orders above are mostly filtered).
 EVIDENCE_HARMONICS = 3

@@ -59,11 +59,11 @@ from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain, PlanetaryStage, classify_phasing
 from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
-from epicycle.pipeline import tsa
-from epicycle.pipeline.local_separation import local_planet_averages
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
-from epicycle.pipeline.residual import OrderModel, SignalSet, decompose_rows
-from epicycle.pipeline.windows import planet_hunting_revs
+from epicycle.pipeline.tsa import averages as tsa
+from epicycle.pipeline.tsa.local_separation import local_planet_averages
+from epicycle.pipeline.tsa.residual import OrderModel, SignalSet, decompose_rows
+from epicycle.pipeline.tsa.windows import planet_hunting_revs
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -564,7 +564,7 @@ def track_carrier(
 ) -> tuple[AngleSignal, SpeedProfile, PlanetaryContext]:
     """Speed profile and the carrier-angle signal of ``channel`` (the colleague modules)."""
     from epicycle.pipeline.resample import order_track
-    from epicycle.pipeline.speed import speed_profile
+    from epicycle.pipeline.speed.tacho import speed_profile
 
     profile = speed if speed is not None else speed_profile(rec, cfg)
     ctx = PlanetaryContext.from_config(cfg, channel, profile.source)
@@ -609,7 +609,7 @@ def indicators(
         Window length in whole carrier revolutions, non-overlapping (default: one window with
         every whole carrier revolution).
     speed : SpeedProfile, optional
-        Precomputed speed profile (default: :func:`epicycle.pipeline.speed.speed_profile`).
+        Precomputed speed profile (default: :func:`epicycle.pipeline.speed.tacho.speed_profile`).
     channel : str, optional
         Accelerometer channel (default: the first configured sensor in the recording).
     window_s : float, optional

@@ -19,7 +19,7 @@ Definitions follow the NASA gear-diagnostics literature:
 Signal names follow those papers: the *TSA* (time-synchronous average), the *regular* signal
 (shaft orders, mesh harmonics and their first-order sidebands), the *difference* signal (TSA
 minus regular), the *residual* signal (TSA minus shaft orders and mesh harmonics only); see
-:mod:`epicycle.pipeline.residual`. Moments are population (biased) moments of the mean-removed
+:mod:`epicycle.pipeline.tsa.residual`. Moments are population (biased) moments of the mean-removed
 signal, as in the cited definitions, so a Gaussian signal gives kurtosis/FM4 ≈ 3, M6A ≈ 15 and
 M8A ≈ 105.
 """
@@ -149,12 +149,12 @@ def fm0(tsa: ArrayLike, mesh_order: int, *, sideband_step: int = 1, n_sidebands:
         Mesh order of the averaged gear (teeth meshing per period).
     sideband_step, n_sidebands : int
         Planetary adaptation: P_h sums the multiples of ``sideband_step`` within
-        ``n_sidebands``·step of h·M (:func:`epicycle.pipeline.residual.regular_lines`). A ring
+        ``n_sidebands``·step of h·M (:func:`epicycle.pipeline.tsa.residual.regular_lines`). A ring
         sensor sees a sequentially phased set's mesh energy at the planet-pass sidebands, the
         mesh order itself being cancelled (McFadden & Smith 1985; SPEC §2), so the carrier TSA
         uses step N and the healthy sidebands; the default is the classical definition.
     """
-    from epicycle.pipeline.residual import regular_lines
+    from epicycle.pipeline.tsa.residual import regular_lines
 
     arr = _samples(tsa, "fm0")
     if mesh_order < 1 or sideband_step < 1:
@@ -549,7 +549,7 @@ def row_fm0(
     spectrum: ArrayLike | None = None,
 ) -> FloatArray:
     """:func:`fm0` of every row (``spectrum`` as in :func:`row_harmonic_amplitudes`)."""
-    from epicycle.pipeline.residual import regular_lines
+    from epicycle.pipeline.tsa.residual import regular_lines
 
     arr = _rows(tsa, "fm0")
     if mesh_order < 1 or sideband_step < 1:

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from epicycle.core import Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
-from epicycle.pipeline.speed import FLAG_INSERTED
+from epicycle.pipeline.speed.tacho import FLAG_INSERTED
 
 REGIMES = ("stationary", "run-up", "run-down", "variable")
 #: Relative speed range (of the mean) below which a window counts as stationary.
@@ -108,8 +108,9 @@ def _pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
 def window_quality(speed: SpeedProfile, t_start_s: float, t_end_s: float) -> float:
     """Profile quality, lowered to the fraction of unflagged knots inside the window.
 
-    Knots the smooth angle fit inserts between tacho pulses (:data:`~epicycle.pipeline.speed.
-    FLAG_INSERTED`, 3 of every 4) are not defects and do not count against it.
+    Knots the smooth angle fit inserts between tacho pulses
+    (:data:`~epicycle.pipeline.speed.tacho.FLAG_INSERTED`, 3 of every 4) are not defects and
+    do not count against it.
     """
     # knots t_start_s <= t <= t_end_s: a slice of the sorted knot times
     a = int(np.searchsorted(speed.times_s, t_start_s, side="left"))

@@ -43,7 +43,7 @@ from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProf
 from epicycle.errors import SignalError
 
 # named imports: the package attribute ``epicycle.pipeline.indicators`` is the function
-from epicycle.pipeline.indicators import (
+from epicycle.pipeline.indicator_table import (
     IndicatorState,
     PlanetaryContext,
     default_report_shaft,
@@ -335,7 +335,7 @@ class IndicatorStream:
 
     def _track_segment(self, final: bool) -> None:
         from epicycle.pipeline.resample import order_track
-        from epicycle.pipeline.speed import speed_profile
+        from epicycle.pipeline.speed.tacho import speed_profile
 
         rec, core_lo, core_hi = self._segment_recording(final)
         self.state.segment += 1

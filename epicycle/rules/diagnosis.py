@@ -125,10 +125,10 @@ def extract_indicators(
             rec, cfg, settings=settings, reference=ex.get("reference_spectra")
         )
     try:
-        module = importlib.import_module("epicycle.pipeline.indicators")
+        module = importlib.import_module("epicycle.pipeline.indicator_table")
     except ImportError as err:
         raise EpicycleError(
-            "epicycle.pipeline.indicators is not available in this installation"
+            "epicycle.pipeline.indicator_table is not available in this installation"
         ) from err
     table: pd.DataFrame = module.indicators(rec, cfg, window_revs=ex.get("window_revs"))
     return table

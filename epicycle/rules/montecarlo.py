@@ -5,7 +5,7 @@ and scattered parameters — mesh stiffness and damping (through ``model_copy(up
 the config), sensor mounting angle (config), sensor gain (applied to the simulated channel, a
 calibration error), noise level and tacho-tape joint error (``simulate()`` arguments) — runs
 ``epicycle.models.simulate`` and passes the recording through the *same* indicator pipeline as
-real data (``epicycle.pipeline.indicators.indicators``). Healthy cases give the H0
+real data (``epicycle.pipeline.indicator_table.indicators``). Healthy cases give the H0
 distributions of :func:`epicycle.rules.baseline.build_baseline`; faulty cases at the study's
 defect sizes and a range of severities give the detection rates and train the identification
 classifier. Scatter over nuisance parameters is domain randomisation (Tobin et al. 2017): the
@@ -15,12 +15,12 @@ Defect sizes (:class:`DefectModel`). When the config has ``[gearbox.geometry]``,
 carry the study's defects in physical sizes (SPEC §3: planet spall 35 mm wide, 2 mm long along
 the profile, 2 mm deep on planet 1; sun root crack 5.7 mm at 70°; the ring spall, not in the
 study, takes the planet spall's sizes on a ring tooth), mapped to the LPM's stiffness drop by
-the potential-energy tooth model (:func:`epicycle.models.physical_defects.equivalent_drop`;
+the potential-energy tooth model (:func:`epicycle.models.lpm.physical_defects.equivalent_drop`;
 Chaari, Fakhfakh & Haddar 2009) at each case's mesh force. ``severity`` scales every linear
 size of the defect (geometric similarity: crack length 5.7·s mm at the same inclination; spall
 width 35·s mm, capped at the face width, length and depth 2·s mm), so severity 1 is the
 study's defect and the drop follows the physics, not the severity. Without geometry the LPM's
-default drops are used (``epicycle.models.defects.DEFAULTS``, severity scaling the drop), and
+default drops are used (``epicycle.models.lpm.defects.DEFAULTS``, severity scaling the drop), and
 the baseline says so: ``provenance.defect_model`` records the model, the sizes and the drops.
 
 The simulator and the extractor are arguments (defaults imported lazily), so the runner is
@@ -195,7 +195,7 @@ def scattered_config(cfg: GearboxConfig, case: Case) -> GearboxConfig:
 
 
 DefectModelKind = Literal["auto", "physical", "default"]
-#: Linear sizes a severity scales (fields of ``epicycle.models.crack_spall`` defects).
+#: Linear sizes a severity scales (fields of ``epicycle.models.tooth.crack_spall`` defects).
 SCALED_SIZES = ("length_m", "depth_m", "width_m", "fraction")
 SEVERITY_SCALING = {
     "physical": "severity s scales every linear size of the study's defect: crack length "
@@ -208,7 +208,7 @@ SEVERITY_SCALING = {
 def study_defects(fault: str) -> tuple[Any, ...]:
     """The study's physical defects of a fault name (SPEC §3), severity 1.
 
-    The one table of them, ``epicycle.models.nonlinear.FAULTS`` (the ring spall, not in the
+    The one table of them, ``epicycle.models.nonlinear.model.FAULTS`` (the ring spall, not in the
     study, has the planet spall's sizes on a ring tooth).
 
     Raises
@@ -216,7 +216,7 @@ def study_defects(fault: str) -> tuple[Any, ...]:
     ConfigError
         For a fault name without physical defects.
     """
-    table = importlib.import_module("epicycle.models.nonlinear").FAULTS
+    table = importlib.import_module("epicycle.models.nonlinear.model").FAULTS
     if fault not in table:
         raise ConfigError("fault", f"no study defect for {fault!r}; use {sorted(table)}")
     return tuple(table[fault])
@@ -270,14 +270,14 @@ class DefectModel:
             return cls("default", f"LPM default stiffness drops ({why})")
         if geo is None:
             raise ConfigError("gearbox.geometry", "physical defect sizes need the tooth geometry")
-        params = importlib.import_module("epicycle.models.params").model_params(cfg)
-        force = importlib.import_module("epicycle.models.assembly").mesh_force_per_nm(params)
+        params = importlib.import_module("epicycle.models.lpm.params").model_params(cfg)
+        force = importlib.import_module("epicycle.models.lpm.assembly").mesh_force_per_nm(params)
         reason = "study defect sizes through the tooth-stiffness model ([gearbox.geometry])"
         return cls("physical", reason, geo.face_width_m, float(force))
 
     def equivalent(self, cfg: GearboxConfig, defect: Any, load_nm: float, planet: int = 1) -> Any:
         """``EquivalentDrop`` of a physical defect at ``load_nm`` (``planet``: 1-based)."""
-        eq = importlib.import_module("epicycle.models.physical_defects").equivalent_drop
+        eq = importlib.import_module("epicycle.models.lpm.physical_defects").equivalent_drop
         load_n = max(abs(load_nm) * self.force_per_nm, 1.0)
         return eq(defect, cfg, load_n=load_n, planet=planet - 1)
 
@@ -323,7 +323,7 @@ class DefectModel:
         self, cfg: GearboxConfig, fault: str, sev: float, loads: tuple[float, float]
     ) -> list[DefectDoc]:
         if self.kind == "default":
-            defects_for = importlib.import_module("epicycle.models.defects").defects_for
+            defects_for = importlib.import_module("epicycle.models.lpm.defects").defects_for
             return [
                 DefectDoc(
                     fault=fault,
@@ -366,7 +366,7 @@ def _default_simulator() -> Simulator:
 
 
 def _default_extractor(window_revs: int | None) -> Extractor:
-    module = importlib.import_module("epicycle.pipeline.indicators")
+    module = importlib.import_module("epicycle.pipeline.indicator_table")
     fn: Extractor = functools.partial(module.indicators, window_revs=window_revs)
     return fn
 
@@ -524,7 +524,7 @@ class MonteCarloSettings:
     """Sizes of a Monte-Carlo baseline.
 
     ``window_revs`` is the indicator window in carrier revolutions; ``None`` takes whole planet
-    hunting periods (:func:`epicycle.pipeline.windows.default_window_revs`). ``duration_s`` is
+    hunting periods (:func:`epicycle.pipeline.tsa.windows.default_window_revs`). ``duration_s`` is
     lengthened per case, up to 8×, to hold three windows (:func:`case_duration_s`).
     """
 
@@ -543,7 +543,7 @@ class MonteCarloSettings:
 
     def window_for(self, cfg: GearboxConfig) -> int:
         """The indicator window of ``cfg``, carrier revolutions."""
-        from epicycle.pipeline.windows import default_window_revs
+        from epicycle.pipeline.tsa.windows import default_window_revs
 
         return self.window_revs or default_window_revs(cfg)
 

@@ -11,7 +11,7 @@ import pytest
 from epicycle.apps.orders import analyse_orders
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording
-from tests.pipeline_speed import analog_tacho, run_up
+from tests.pipeline.speed import analog_tacho, run_up
 
 FS = 8192.0
 

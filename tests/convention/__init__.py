@@ -18,7 +18,7 @@ from epicycle.config import GearboxConfig, config_from_dict, load_config
 from epicycle.core import AngleSignal, Recording
 from epicycle.kinematics import PlanetaryStage
 from epicycle.models import simulate
-from epicycle.models.defects import ToothDefect
+from epicycle.models.lpm.defects import ToothDefect
 from tests.conftest import CONFIGS
 
 #: Short stationary runs: 1500 rpm sun, 300 N·m, 4 s at 20480 Hz (≈ 19.7 carrier revs).

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from epicycle.models import simulate
-from epicycle.models.defects import ToothDefect
+from epicycle.models.lpm.defects import ToothDefect
 from epicycle.pipeline import evidence as ev
-from epicycle.pipeline.indicators import PlanetaryContext, carrier_windows
-from epicycle.pipeline.local_separation import local_planet_averages
+from epicycle.pipeline.indicator_table import PlanetaryContext, carrier_windows
 from epicycle.pipeline.resample import order_track
-from epicycle.pipeline.speed import speed_profile
-from epicycle.pipeline.windows import default_window_revs
+from epicycle.pipeline.speed.tacho import speed_profile
+from epicycle.pipeline.tsa.local_separation import local_planet_averages
+from epicycle.pipeline.tsa.windows import default_window_revs
 from tests.convention import FS_HZ, LOAD_NM, REACTION_SET, SPEED_RPM, TEST_SET, bench_with
 
 #: Long enough for one 24-revolution window at 1500 rpm of the sun (4.94 carrier rev/s).

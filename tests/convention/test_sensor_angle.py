@@ -9,12 +9,12 @@ import pytest
 
 from epicycle.kinematics import GearTrain
 from epicycle.models import simulate
-from epicycle.models.defects import defects_for
+from epicycle.models.lpm.defects import defects_for
+from epicycle.models.lpm.simulate import build_model
 from epicycle.models.sensor import TACHO_HIGH_V, first_edge_index, tacho_pulses
-from epicycle.models.simulate import build_model
-from epicycle.pipeline import tsa
-from epicycle.pipeline.indicators import indicators
-from epicycle.pipeline.speed import speed_profile
+from epicycle.pipeline.indicator_table import indicators
+from epicycle.pipeline.speed.tacho import speed_profile
+from epicycle.pipeline.tsa import averages as tsa
 from tests.convention import (
     DURATION_S,
     FS_HZ,

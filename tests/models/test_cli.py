@@ -67,7 +67,7 @@ def test_simulate_writes_a_recording(tmp_path: Path) -> None:
 
 def test_cli_choices_mirror_the_model_names() -> None:
     # the CLI keeps its own tuples so that building the parser does not import the models
-    from epicycle.models.defects import FAULTS
+    from epicycle.models.lpm.defects import FAULTS
     from epicycle.models.scenarios import REGIMES
 
     assert simulate_cmd.REGIMES == REGIMES

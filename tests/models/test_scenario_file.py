@@ -178,7 +178,7 @@ def test_shipped_scenarios_validate_and_run(name: str) -> None:
 def test_scenario_choices_mirror_the_model_names() -> None:
     from typing import get_args
 
-    from epicycle.models.defects import FAULTS
+    from epicycle.models.lpm.defects import FAULTS
     from epicycle.models.scenario_file import Fault, Regime
     from epicycle.models.scenarios import REGIMES
 

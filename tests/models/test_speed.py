@@ -8,13 +8,10 @@ import numpy as np
 import pytest
 
 from epicycle.config import load_config
-from epicycle.models.assembly import mesh_force_per_nm
-from epicycle.models.defects import defects_for
-from epicycle.models.integrate import NewmarkSystem, compiled, kernel, newmark
-from epicycle.models.mesh import build_laws
-from epicycle.models.scenarios import build_scenario
-from epicycle.models.sensor import ring_sensor_channel
-from epicycle.models.simulate import (
+from epicycle.models.lpm.assembly import mesh_force_per_nm
+from epicycle.models.lpm.defects import defects_for
+from epicycle.models.lpm.mesh import build_laws
+from epicycle.models.lpm.simulate import (
     build_model,
     mesh_stiffness,
     nominal_motion,
@@ -22,6 +19,9 @@ from epicycle.models.simulate import (
     static_load_shape,
     system_matrices,
 )
+from epicycle.models.scenarios import build_scenario
+from epicycle.models.sensor import ring_sensor_channel
+from epicycle.models.solver.integrate import NewmarkSystem, compiled, kernel, newmark
 from epicycle.resources import config_path
 
 FS = 20480.0
@@ -116,7 +116,7 @@ def _python(fn: Any) -> Any:
 @pytest.mark.parametrize("interpreted", [True, False])
 def test_batched_ldl_equals_numpy_solve_and_flags_indefinite_matrices(interpreted: bool) -> None:
     """Factors of H_t = S⁻¹ + diag(d_t) for a batch of steps, then one solve per step."""
-    import epicycle.models.kernels as kernels
+    import epicycle.models.solver.kernels as kernels
 
     if not interpreted and kernel("modal") is None:
         pytest.skip("numba is not installed")
@@ -230,7 +230,7 @@ def test_mesh_torque_equals_a_sample_loop(use_compiled: bool) -> None:
 def test_modal_kernel_across_blocks_equals_direct_newmark(block_steps: int) -> None:
     """The modal kernel called in blocks (state carried, LDLᵀ batches cut mid-block) and read
     through spring-deflection rows = the per-step full solve."""
-    from epicycle.models.integrate import newmark_direct
+    from epicycle.models.solver.integrate import newmark_direct
 
     system, kw, gains = _lpm_problem("planar", False)
     dt = kw["dt_s"]

@@ -9,8 +9,8 @@ import pytest
 
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline import evidence as ev
-from epicycle.pipeline import tsa
-from tests.pipeline_tsa import BENCH_STAGE, Defects, ring_sensor_signal
+from epicycle.pipeline.tsa import averages as tsa
+from tests.pipeline.tsa import BENCH_STAGE, Defects, ring_sensor_signal
 
 
 def _separated(defects: Defects, noise: float = 0.3, n_revs: int = 48, seed: int = 0):

@@ -12,12 +12,12 @@ from epicycle.config import GearboxConfig, config_from_dict
 from epicycle.core import Channel, Recording
 from epicycle.errors import SignalError
 from epicycle.pipeline import metrics as mt
-from tests.pipeline_tsa import Defects, synthetic_recording
+from tests.pipeline.tsa import Defects, synthetic_recording
 
 pytest.importorskip("epicycle.pipeline.resample")
-pytest.importorskip("epicycle.pipeline.speed")
+pytest.importorskip("epicycle.pipeline.speed.tacho")
 
-from epicycle.pipeline.indicators import indicators
+from epicycle.pipeline.indicator_table import indicators
 
 OPERATING = ["rpm_mean", "rpm_min", "rpm_max", "regime", "speed_quality", "t_start_s", "t_end_s"]
 
@@ -69,7 +69,7 @@ def test_first_window_na4_equals_residual_kurtosis(healthy) -> None:
 
 
 def test_state_carries_the_na4_baseline_across_recordings(bench_config: GearboxConfig) -> None:
-    from epicycle.pipeline.indicators import IndicatorState
+    from epicycle.pipeline.indicator_table import IndicatorState
 
     state = IndicatorState()
     first = indicators(synthetic_recording(seed=1), bench_config, state=state)
@@ -171,7 +171,7 @@ def test_held_carrier_falls_back_to_generic(bench_config: GearboxConfig, caplog)
     data["tacho"]["shaft"] = "sun"
     data["operating"]["shaft"] = None
     cfg = config_from_dict(data)
-    with caplog.at_level("WARNING", logger="epicycle.pipeline.indicators"):
+    with caplog.at_level("WARNING", logger="epicycle.pipeline.indicator_table"):
         table = indicators(synthetic_recording(duration_s=2.0), cfg)
     assert "carrier is held" in caplog.text
     assert "spectral_kurtosis_max" in table.columns
@@ -214,7 +214,7 @@ def test_misconfigured_sensor_angle_is_reported(bench_config: GearboxConfig, cap
     data = bench_config.model_dump()
     data["sensors"][0]["angle_deg"] = 30.0  # the synthetic sensor sits at 90°
     cfg = config_from_dict(data)
-    with caplog.at_level("INFO", logger="epicycle.pipeline.indicators"):
+    with caplog.at_level("INFO", logger="epicycle.pipeline.indicator_table"):
         table = indicators(synthetic_recording(duration_s=4.0), cfg)
     assert "disagrees" in caplog.text
     est = float(table["sensor_angle_estimated_deg"].iloc[0])

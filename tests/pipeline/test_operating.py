@@ -88,7 +88,7 @@ def test_theil_sen_matches_scipy() -> None:
 
 def test_inserted_knots_do_not_lower_the_quality() -> None:
     """The smooth angle fit inserts 3 knots per tacho pulse: they are not defects."""
-    from epicycle.pipeline.speed import FLAG_INSERTED, FLAG_OUTLIER
+    from epicycle.pipeline.speed.tacho import FLAG_INSERTED, FLAG_OUTLIER
 
     flags = np.full(2001, FLAG_INSERTED)
     flags[::4] = 0

@@ -21,10 +21,10 @@ from epicycle.core import AngleSignal, Recording
 from epicycle.errors import SignalError
 from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
-from epicycle.pipeline import tsa
-from epicycle.pipeline.local_separation import local_planet_averages
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
-from epicycle.pipeline.residual import (
+from epicycle.pipeline.tsa import averages as tsa
+from epicycle.pipeline.tsa.local_separation import local_planet_averages
+from epicycle.pipeline.tsa.residual import (
     OrderModel,
     decompose,
     decompose_rows,
@@ -32,14 +32,14 @@ from epicycle.pipeline.residual import (
     regular_signal,
     residual_signal,
 )
-from epicycle.pipeline.windows import planet_hunting_revs
-from tests.pipeline_tsa import Defects, synthetic_recording
+from epicycle.pipeline.tsa.windows import planet_hunting_revs
+from tests.pipeline.tsa import Defects, synthetic_recording
 
 pytest.importorskip("epicycle.pipeline.resample")
-pytest.importorskip("epicycle.pipeline.speed")
+pytest.importorskip("epicycle.pipeline.speed.tacho")
 
 # the package attribute ``epicycle.pipeline.indicators`` is the function
-ind = importlib.import_module("epicycle.pipeline.indicators")
+ind = importlib.import_module("epicycle.pipeline.indicator_table")
 
 RTOL, ATOL = 1e-9, 1e-12
 

@@ -11,7 +11,7 @@ import pytest
 from scipy.interpolate import PchipInterpolator
 
 from epicycle.core import SpeedProfile
-from epicycle.pipeline.speed import _column_median
+from epicycle.pipeline.speed.tacho import _column_median
 
 
 def _profile() -> SpeedProfile:

@@ -10,12 +10,12 @@ import pytest
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording, concatenate
 from epicycle.errors import SignalError
-from tests.pipeline_tsa import Defects, synthetic_recording
+from tests.pipeline.tsa import Defects, synthetic_recording
 
 pytest.importorskip("epicycle.pipeline.resample")
-pytest.importorskip("epicycle.pipeline.speed")
+pytest.importorskip("epicycle.pipeline.speed.tacho")
 
-from epicycle.pipeline.indicators import indicators
+from epicycle.pipeline.indicator_table import indicators
 from epicycle.pipeline.streaming import (
     ChannelBuffer,
     IndicatorStream,

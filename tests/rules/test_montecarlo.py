@@ -233,7 +233,7 @@ def test_evaluate_on_fresh_cases(cfg: GearboxConfig, mc_baseline) -> None:  # ty
 @pytest.mark.slow
 def test_real_lpm_and_pipeline(bench_config: GearboxConfig) -> None:
     models = pytest.importorskip("epicycle.models")
-    pytest.importorskip("epicycle.pipeline.indicators")
+    pytest.importorskip("epicycle.pipeline.indicator_table")
     if not hasattr(models, "simulate"):
         pytest.skip("epicycle.models.simulate is not available yet")
     st = MonteCarloSettings(

@@ -20,9 +20,9 @@ import pytest
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording
 from epicycle.errors import ConfigError
-from epicycle.models.crack_spall import PRESETS
-from epicycle.models.defects import DEFAULTS, ToothDefect, defects_for
-from epicycle.models.physical_defects import equivalent_drop
+from epicycle.models.lpm.defects import DEFAULTS, ToothDefect, defects_for
+from epicycle.models.lpm.physical_defects import equivalent_drop
+from epicycle.models.tooth.crack_spall import PRESETS
 from epicycle.rules.baseline import baseline_from_dict
 from epicycle.rules.evaluate import evaluate
 from epicycle.rules.montecarlo import (

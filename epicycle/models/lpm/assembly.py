@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from epicycle.models.params import BodyParams, ModelParams, SetParams, ShaftParams
+from epicycle.models.lpm.params import BodyParams, ModelParams, SetParams, ShaftParams
 
 FloatArray = NDArray[np.float64]
 SLOTS = ("x", "y", "z", "rx", "ry", "u")

@@ -4,11 +4,11 @@ A defect removes the fraction ``drop_fraction`` of the damaged pair's stiffness 
 ``extent_fraction`` of its path of contact (centred on the path, where spalls start near the
 pitch line; a root crack weakens the whole contact, extent 1). The pair's stiffness is the mesh
 stiffness divided by the number of pairs in contact, so the drop works for any
-:class:`~epicycle.models.mesh.MeshStiffness` law (Chaari, Fakhfakh & Haddar 2009, "Analytical
+:class:`~epicycle.models.lpm.mesh.MeshStiffness` law (Chaari, Fakhfakh & Haddar 2009, "Analytical
 modelling of spur gear tooth crack and influence on gearmesh stiffness", Eur. J. Mech. A 28;
 Chaari et al. 2008, spalls).
 
-When the damaged tooth meshes (mesh position x_j of :func:`epicycle.models.mesh.mesh_shifts`,
+When the damaged tooth meshes (mesh position x_j of :func:`epicycle.models.lpm.mesh.mesh_shifts`,
 periods in tooth pitches):
 
 * planet spall, planet k: in its sun mesh at x ≡ 0 (mod Z_p) and in its ring mesh half a
@@ -33,8 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from epicycle.errors import ConfigError
-from epicycle.models.assembly import MeshInfo
-from epicycle.models.params import SetParams
+from epicycle.models.lpm.assembly import MeshInfo
+from epicycle.models.lpm.params import SetParams
 
 FloatArray = NDArray[np.float64]
 

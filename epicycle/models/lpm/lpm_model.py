@@ -1,6 +1,6 @@
 """The built LPM of a config and the nominal rigid-body motion it is driven along.
 
-:func:`build_model` gathers the parameters, matrices (:mod:`~epicycle.models.assembly`), contact
+:func:`build_model` gathers the parameters, matrices (:mod:`~epicycle.models.lpm.assembly`), contact
 ratios and Parker & Lin mesh phasing (Parker & Lin 2004, J. Mech. Des. 126) of a config;
 :func:`nominal_motion` turns a :class:`~epicycle.models.scenarios.Scenario` into the angles and
 mesh cycles of the rigid-body rotation (kinematic driving, Inalpolat & Kahraman 2009,
@@ -17,16 +17,16 @@ from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig
 from epicycle.kinematics import GearTrain
-from epicycle.models.assembly import (
+from epicycle.models.lpm.assembly import (
     Assembly,
     assemble,
 )
-from epicycle.models.mesh import (
+from epicycle.models.lpm.mesh import (
     MeshFacts,
     mesh_facts,
     mesh_shifts,
 )
-from epicycle.models.params import ModelParams, Variant, model_params
+from epicycle.models.lpm.params import ModelParams, Variant, model_params
 from epicycle.models.scenarios import Scenario
 
 FloatArray = NDArray[np.float64]

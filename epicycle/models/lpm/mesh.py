@@ -36,9 +36,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from epicycle.config import GearboxConfig
 from epicycle.errors import ModelError
-from epicycle.models.assembly import MeshInfo
-from epicycle.models.kernels import compiled
-from epicycle.models.params import ModelParams, SetParams
+from epicycle.models.lpm.assembly import MeshInfo
+from epicycle.models.lpm.params import ModelParams, SetParams
+from epicycle.models.solver.kernels import compiled
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -219,11 +219,11 @@ def _standard_facts(zs: int, zp: int, zr: int) -> MeshFacts:
 
 
 def _geometry_facts(cfg: GearboxConfig) -> MeshFacts | None:
-    """Facts from ``[gearbox.geometry]`` via :mod:`epicycle.models.geometry`, else ``None``."""
+    """Facts from ``[gearbox.geometry]`` (:mod:`~epicycle.models.tooth.geometry`), else ``None``."""
     if cfg.gearbox is None or cfg.gearbox.geometry is None:
         return None
     try:
-        from epicycle.models.geometry import geometry_from_config
+        from epicycle.models.tooth.geometry import geometry_from_config
 
         geo = geometry_from_config(cfg)
     except (ImportError, ModelError) as err:
@@ -410,7 +410,7 @@ def square_wave_grid(
     The same values as evaluating each mesh's :meth:`SquareWaveStiffness.step_average` at
     x_j = ``cycles`` + s_j (step width from the grid), interpolating between the load levels
     ``interpolation`` = (levels_n, level index, fraction; empty index for a constant load),
-    superposing the defect rows of :func:`~epicycle.models.defects.defect_table` over the pairs
+    superposing the defect rows of :func:`~epicycle.models.lpm.defects.defect_table` over the pairs
     in contact at contact ratio ``contact[j]`` and multiplying by ``factor`` (gravity) and the
     column scales ``columns`` = (mesh of column, scale). ``None`` (use the numpy path) without
     numba or when a law is not exactly the square wave (Fourier series, plug-in laws).

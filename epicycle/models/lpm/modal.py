@@ -22,9 +22,9 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig
-from epicycle.models.assembly import Assembly, assemble
-from epicycle.models.integrate import small_blas
-from epicycle.models.params import Variant, model_params
+from epicycle.models.lpm.assembly import Assembly, assemble
+from epicycle.models.lpm.params import Variant, model_params
+from epicycle.models.solver.integrate import small_blas
 
 FloatArray = NDArray[np.float64]
 ROTATIONAL_SLOTS = ("u", "z")

@@ -4,7 +4,7 @@ The ``[lpm]`` section (``epicycle.config.LpmSection``) holds the study's table (
 module resolves it into frozen, fully populated parameter objects, one :class:`SetParams` per
 planetary set (one for a single set, two — ``reaction`` and ``test`` — for the back-to-back
 bench of ``[lpm.bench]``). A config without ``[lpm]`` gets the documented default model of
-:mod:`epicycle.models.default_lpm` (the study's bench scaled to the tooth counts).
+:mod:`epicycle.models.lpm.default_lpm` (the study's bench scaled to the tooth counts).
 
 Defaults for keys the 3d variant needs but the config may omit (documented assumptions):
 
@@ -257,7 +257,7 @@ def model_params(
     ConfigError
         In generic mode (no ``[gearbox]``) or for a bench with other fixed/input members.
     """
-    from epicycle.models.default_lpm import with_default_lpm
+    from epicycle.models.lpm.default_lpm import with_default_lpm
 
     if cfg.gearbox is None:
         raise ConfigError("gearbox", "the LPM needs a [gearbox] section (generic mode has none)")

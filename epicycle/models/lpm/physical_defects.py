@@ -1,15 +1,15 @@
 """Physical defect sizes → the LPM's stiffness-drop defects.
 
 The linear LPM represents a damaged tooth by a stiffness drop over part of the damaged pair's
-path of contact (:class:`~epicycle.models.defects.ToothDefect`). This module derives that drop
+path of contact (:class:`~epicycle.models.lpm.defects.ToothDefect`). This module derives that drop
 from a defect with physical sizes (root crack, flank spall, tooth breakage) through the
-potential-energy tooth model (:func:`~epicycle.models.crack_spall.drop_profile`; Chaari et al.
+potential-energy tooth model (:func:`~epicycle.models.tooth.crack_spall.drop_profile`; Chaari et al.
 2009, "Analytical modelling of spur gear tooth crack and influence on gear mesh stiffness",
 Eur. J. Mech. A 28), so that simulated baselines and detection probabilities refer to defect
 sizes an engineer can measure rather than to hand-picked constants:
 
 * the tooth model's drop is a fraction of the *mesh* stiffness, the LPM's ``drop_fraction`` a
-  fraction of the damaged *pair's* stiffness (:func:`~epicycle.models.defects.apply_defects`
+  fraction of the damaged *pair's* stiffness (:func:`~epicycle.models.lpm.defects.apply_defects`
   divides it by the pairs in contact), so the profile is first multiplied by the number of
   pairs in contact at each mesh position;
 * the pair-drop profile d(u) over the damaged tooth's contact (u ∈ [0, ε] mesh cycles) is
@@ -30,9 +30,9 @@ import numpy as np
 
 from epicycle.config import GearboxConfig
 from epicycle.errors import ModelError
-from epicycle.models.crack_spall import Defect, damaged_role, drop_profile
-from epicycle.models.defects import MAX_DROP, ToothDefect, pairs_in_contact
-from epicycle.models.tooth_stiffness import mesh_stiffnesses
+from epicycle.models.lpm.defects import MAX_DROP, ToothDefect, pairs_in_contact
+from epicycle.models.tooth.crack_spall import Defect, damaged_role, drop_profile
+from epicycle.models.tooth.tooth_stiffness import mesh_stiffnesses
 
 #: LPM defect kind of a damaged member.
 KIND_OF_GEAR = {"sun": "sun-crack", "planet": "planet-spall", "ring": "ring-spall"}

@@ -14,14 +14,14 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from epicycle.models.assembly import (
+from epicycle.models.lpm.assembly import (
     Assembly,
     MeshInfo,
 )
-from epicycle.models.integrate import NewmarkSystem, Response, newmark, rayleigh
-from epicycle.models.lpm_model import Model, Motion
-from epicycle.models.modal import modes_of
+from epicycle.models.lpm.lpm_model import Model, Motion
+from epicycle.models.lpm.modal import modes_of
 from epicycle.models.scenarios import Scenario
+from epicycle.models.solver.integrate import NewmarkSystem, Response, newmark, rayleigh
 
 FloatArray = NDArray[np.float64]
 

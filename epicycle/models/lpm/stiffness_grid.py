@@ -1,6 +1,6 @@
 """Mesh stiffness of every spring column on the simulation's time grid (N/m).
 
-Each mesh's law (square wave, Fourier series or a plug-in :class:`~epicycle.models.mesh.
+Each mesh's law (square wave, Fourier series or a plug-in :class:`~epicycle.models.lpm.mesh.
 MeshStiffness`) evaluated at its mesh position x_j = c(t) + s_j, averaged over the step,
 interpolated in load, reduced by the tooth defects while the damaged pair meshes and modulated
 by the carrier weight (SPEC §3; Parker & Lin 2004, J. Mech. Des. 126; Chaari et al. 2009,
@@ -15,18 +15,18 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from epicycle.models.assembly import (
+from epicycle.models.lpm.assembly import (
     GRAVITY_M_PER_S2,
     MeshInfo,
     mesh_force_per_nm,
 )
-from epicycle.models.defects import ToothDefect, apply_defects, defect_table
-from epicycle.models.lpm_model import Model, Motion
-from epicycle.models.mesh import (
+from epicycle.models.lpm.defects import ToothDefect, apply_defects, defect_table
+from epicycle.models.lpm.lpm_model import Model, Motion
+from epicycle.models.lpm.mesh import (
     MeshStiffness,
     square_wave_grid,
 )
-from epicycle.models.params import SetParams
+from epicycle.models.lpm.params import SetParams
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -127,7 +127,7 @@ def mesh_stiffness(
     """Spring stiffness of every V column on the motion's grid (samples × m), N/m.
 
     One compiled pass over all meshes for the built-in square wave
-    (:func:`~epicycle.models.mesh.square_wave_grid`), else (other laws, no numba,
+    (:func:`~epicycle.models.lpm.mesh.square_wave_grid`), else (other laws, no numba,
     ``use_compiled=False``) each law evaluated with numpy; both give the same values.
     """
     force = motion.load_nm * mesh_force_per_nm(model.params)

@@ -14,8 +14,8 @@ oriented so that the flanks loaded by the static torque path are its front flank
 force is the tooth stiffness k_t(u) of the potential-energy model (pairs in parallel, no
 contact term) in series with the Palmgren contact of length n(u)·W (it doubles with two pairs):
 δ = F/k_t + A(n·W)·F^0.925; no force inside the backlash [−b, 0], the back flanks beyond −b
-(:mod:`epicycle.models.hertz`). Defects change k_t and the contact width while the damaged
-tooth is in contact (:mod:`epicycle.models.crack_spall`). Mesh positions follow the nominal
+(:mod:`epicycle.models.tooth.hertz`). Defects change k_t and the contact width while the damaged
+tooth is in contact (:mod:`epicycle.models.tooth.crack_spall`). Mesh positions follow the nominal
 kinematics of the input angle (the vibration is micro-radians against 2π/Z).
 
 The equations M q̈ + C q̇ + K q + Σ g_m F_m(g_m·q, t) = T(t) are written for the vibration q about
@@ -23,8 +23,9 @@ the nominal rigid-body motion θ = r·θ_in(t) + q (so the rigid-body inertia to
 the system, and damping acts on q̇ only). Time integration: Newmark average acceleration (β = 1/4, γ
 = 1/2) with Newton–Raphson iterations per step on the residual (Newmark 1959; Bathe, *Finite
 Element Procedures*, 2014, §9.5 and §8.4): converged when ‖R‖₂ ≤ rtol·(‖T‖₂ + Σ|F_m|·‖g_m‖₂)
-(external and mesh torque levels; kernel in :mod:`epicycle.models.nr_newmark`); a step that does not
-converge within ``max_iter`` raises :class:`~epicycle.errors.ModelError` naming the step and time.
+(external and mesh torque levels; kernel in :mod:`epicycle.models.nonlinear.nr_newmark`); a
+step that does not converge within ``max_iter`` raises :class:`~epicycle.errors.ModelError`
+naming the step and time.
 The mesh laws are read from a normalised table and the first correction of a step may reuse the
 previous tangent (modified Newton); both are options (:class:`NonlinearOptions`), the direct laws
 and full Newton remain available.
@@ -45,18 +46,15 @@ from numpy.typing import NDArray
 from epicycle.config import GearboxConfig, LpmSection
 from epicycle.core import Channel, Recording, SensorInfo
 from epicycle.errors import ConfigError, ModelError
-from epicycle.models.crack_spall import PRESETS, Defect, Spall, damaged_role, parse_defect
-from epicycle.models.hertz import FORCE_EXPONENT, palmgren_coefficient
-from epicycle.models.motor import REGIMES, Drive, Motor, scenario_drive
-from epicycle.models.nr_newmark import (
+from epicycle.models.nonlinear.motor import REGIMES, Drive, Motor, scenario_drive
+from epicycle.models.nonlinear.nr_newmark import (
     healthy_mesh_tables,
     law_scales,
     mesh_law,
     newmark_nr,
     normalised_law_table,
 )
-from epicycle.models.tooth_stiffness import PairTerms, ToothMeshStiffness, pair_terms
-from epicycle.models.torsional import (
+from epicycle.models.nonlinear.torsional import (
     DEFAULT_BACKLASH_M,
     DEFAULT_COUPLING_NM_PER_RAD,
     RIGID_NM_PER_RAD,
@@ -68,6 +66,9 @@ from epicycle.models.torsional import (
     natural_frequencies_hz,
     torsional_model,
 )
+from epicycle.models.tooth.crack_spall import PRESETS, Defect, Spall, damaged_role, parse_defect
+from epicycle.models.tooth.hertz import FORCE_EXPONENT, palmgren_coefficient
+from epicycle.models.tooth.tooth_stiffness import PairTerms, ToothMeshStiffness, pair_terms
 
 FloatArray = NDArray[np.float64]
 __all__ = [
@@ -108,11 +109,13 @@ class NonlinearOptions:
     backlash); with both off the model is the linear time-varying torsional model.
 
     ``tabulated_law`` reads the series law (tooth stiffness + Palmgren contact) from its
-    normalised table (:func:`~epicycle.models.nr_newmark.normalised_law_table`; force within
+    normalised table
+    (:func:`~epicycle.models.nonlinear.nr_newmark.normalised_law_table`; force within
     1e-13, slope within 1e-10 relative of the direct solve, ~10× cheaper); False solves it
     directly at every evaluation. ``reuse_tangent`` (modified Newton, off by default) lets the
     first correction of a step use the previous step's factorised tangent when no tooth
-    stiffness changed by more than 3 % (:data:`~epicycle.models.nr_newmark.REUSE_TOLERANCE`);
+    stiffness changed by more than 3 %
+    (:data:`~epicycle.models.nonlinear.nr_newmark.REUSE_TOLERANCE`);
     later corrections are full Newton and the convergence test is the same residual norm.
     Trade-off measured on the bench at 20 kHz: 2.15 instead of 2.08 corrections but 1.39
     instead of 2.08 factorisations per step (~10 % faster), the same error against a tightly
@@ -635,7 +638,7 @@ def simulate_nonlinear(
     }
     return Recording(
         channels,
-        source="epicycle.models.nonlinear",
+        source="epicycle.models.nonlinear.model",
         metadata=metadata,
         history=("simulate_nonlinear",),
     )

@@ -1,6 +1,6 @@
 """Newmark (average acceleration) time stepping with Newton–Raphson iterations, compiled.
 
-The kernel of :mod:`epicycle.models.nonlinear`: M q̈ + C q̇ + K q + Σ g_m F_m(g_m·q) = T with
+The kernel of :mod:`epicycle.models.nonlinear.model`: M q̈ + C q̇ + K q + Σ g_m F_m(g_m·q) = T with
 diagonal M, dense constant C and K, and mesh laws F_m(δ) that are each a tooth stiffness in series
 with a Palmgren contact (front flank, backlash band, back flank). Average-acceleration Newmark
 (Newmark 1959, β = 1/4, γ = 1/2) in the effective-stiffness form K̂ = 4M/h² + 2C/h + K, F̂ = T +
@@ -20,7 +20,7 @@ Speed (the bench model must run ≥ 20× real time at 20 kHz):
   stays for x outside the table and as an option). The tangent is the derivative of the same
   interpolant, so Newton keeps its quadratic convergence.
 * Modified Newton (an option, off by default: less accurate where contact is lost, see
-  :class:`~epicycle.models.nonlinear.NonlinearOptions`): the first correction of a step may
+  :class:`~epicycle.models.nonlinear.model.NonlinearOptions`): the first correction of a step may
   reuse the last factorised tangent of the previous step when no tooth stiffness jumped (pairs
   entering or leaving contact), later corrections are full Newton; the convergence test is
   unchanged.
@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from epicycle.models.hertz import FORCE_EXPONENT
+from epicycle.models.tooth.hertz import FORCE_EXPONENT
 
 FloatArray = NDArray[np.float64]
 

@@ -7,7 +7,7 @@ ring by the load arm, reaction ring bolted); the motor drives the reaction sun t
 elastic coupling. Carrier inertia includes the planets' orbital inertia N·m_p·r_c² (Lin &
 Parker 1999, J. Vib. Acoust. 121, torsional model). Mesh deflections along the lines of action
 δ_sp = r_bs(θ_s − θ_c) + r_bp(θ_p − θ_c), δ_rp = r_br(θ_r − θ_c) − r_bp(θ_p − θ_c); the linear
-parts (mean stiffness, damping, natural frequencies) of :mod:`epicycle.models.nonlinear`.
+parts (mean stiffness, damping, natural frequencies) of :mod:`epicycle.models.nonlinear.model`.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 from epicycle.config import GearboxConfig, LpmBody, LpmSection
 from epicycle.errors import ModelError
 from epicycle.kinematics import GearTrain
-from epicycle.models.geometry import PlanetaryGeometry, geometry_from_config
-from epicycle.models.tooth_stiffness import Material, ToothMeshStiffness
+from epicycle.models.tooth.geometry import PlanetaryGeometry, geometry_from_config
+from epicycle.models.tooth.tooth_stiffness import Material, ToothMeshStiffness
 
 FloatArray = NDArray[np.float64]
 

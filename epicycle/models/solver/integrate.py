@@ -35,7 +35,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from epicycle.errors import ModelError
-from epicycle.models.kernels import (
+from epicycle.models.solver.kernels import (
     BETA,
     GAMMA,
     LDL_BATCH,

@@ -1,4 +1,4 @@
-"""Compiled step kernels of the Newmark/Woodbury integrator (:mod:`epicycle.models.integrate`).
+"""Compiled step kernels of the Newmark/Woodbury integrator (:mod:`.integrate`).
 
 The algebra of one average-acceleration Newmark step (Newmark 1959, J. Eng. Mech. Div. 85)
 with the Woodbury update of the time-varying springs (Woodbury 1950; Hager 1989, SIAM Rev. 31),

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from epicycle.errors import ConfigError, ModelError
-from epicycle.models.tooth_stiffness import ToothMeshStiffness, ToothProfile, pair_terms
+from epicycle.models.tooth.tooth_stiffness import ToothMeshStiffness, ToothProfile, pair_terms
 
 FloatArray = NDArray[np.float64]
 Component = Literal["sun", "planet", "ring"]

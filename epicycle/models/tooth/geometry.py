@@ -136,7 +136,7 @@ class Gear:
 
         α_r − β for an external tooth (Yang & Lin 1987; Tian 2004), α_r + β for an internal one
         (the ring tooth mirrors an external tooth about its root side; derived in the module
-        docs of :mod:`epicycle.models.tooth_stiffness`).
+        docs of :mod:`epicycle.models.tooth.tooth_stiffness`).
         """
         r = np.asarray(radius_m, dtype=np.float64)
         alpha_r = np.arccos(np.clip(self.base_radius_m / r, -1.0, 1.0))

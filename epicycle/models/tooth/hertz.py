@@ -10,7 +10,7 @@ is softening in deflection and stiffening in load: the secant stiffness F/δ_h =
 the tangent stiffness F/(p·δ_h) both rise with load.
 
 A tooth pair is the tooth compliance c (bending, shear, compression, fillet foundation of both
-teeth, see :mod:`epicycle.models.tooth_stiffness`) in series with this contact:
+teeth, see :mod:`epicycle.models.tooth.tooth_stiffness`) in series with this contact:
 δ = c·F + A·F^p. Pairs in contact share the mesh force at a common deflection
 (Σ F_j(δ) = F); both inversions are solved by Newton iterations that are monotone by convexity
 (each pair law is concave in F, the sum of its inverses is convex in δ), so they converge from

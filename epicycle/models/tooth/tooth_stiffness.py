@@ -25,8 +25,8 @@ profile); its foundation uses the same fit with h_f = r_rim/r_f (rim outer over 
 an approximation outside the fit's validation set (stated in the results' ``terms``).
 
 A pair is the eight tooth terms of both gears in series with the Palmgren contact
-(:mod:`epicycle.models.hertz`); pairs in contact act in parallel and share the load at a common
-deflection. Terms included in every stiffness curve here: bending, shear, compression and
+(:mod:`epicycle.models.tooth.hertz`); pairs in contact act in parallel and share the load at a
+common deflection. Terms included in every stiffness curve here: bending, shear, compression and
 fillet foundation of both teeth, plus the Hertzian contact unless ``hertz=False``. The mesh
 curve is a function of the mesh position in cycles (one cycle = one base pitch of travel along
 the line of action, 0 = a new pair enters contact at the driver's root), periodic with period 1.
@@ -43,8 +43,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from epicycle.config import GearboxConfig
-from epicycle.models.geometry import Gear, MeshGeometry, geometry_from_config
-from epicycle.models.hertz import palmgren_coefficient, share_load
+from epicycle.models.tooth.geometry import Gear, MeshGeometry, geometry_from_config
+from epicycle.models.tooth.hertz import palmgren_coefficient, share_load
 
 FloatArray = NDArray[np.float64]
 

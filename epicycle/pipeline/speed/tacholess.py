@@ -11,7 +11,7 @@ MSSP 81):
    harmonics — and the planet pass, as many mesh harmonics as the band holds.
 2. Ridge: multi-order comb score of candidate speeds over the STFT, seeded by the
    configured speed range, tracked with a continuity penalty by dynamic programming, with
-   a ratio check that yields the confidence (:mod:`epicycle.pipeline.tacholess_ridge`).
+   a ratio check that yields the confidence (:mod:`epicycle.pipeline.speed.tacholess_ridge`).
 3. The path is integrated to angle and refined (:data:`PHASE_PASSES` times) from the phases
    of the clean comb lines in the angle domain, fused over lines by re-weighted least
    squares (:func:`refine_by_phase`).
@@ -20,7 +20,7 @@ MSSP 81):
    by every ratio in [1/2.5, 2.5]. If another ratio (4/3, 1/2, ...) explains the lines
    better, the profile is rescaled, refined again and kept if its check is better.
 5. ``SpeedProfile.quality`` = detection (comb z-score at ratio 1 and at least
-   :data:`~epicycle.pipeline.tacholess_ridge.SEEN_LINES` comb lines seen) × uniqueness
+   :data:`~epicycle.pipeline.speed.tacholess_ridge.SEEN_LINES` comb lines seen) × uniqueness
    (margin over the best other ratio) × sharpness (the lines' power concentrated in their
    order bin, which drops when part of the record is tracked wrongly) × the fraction of
    :data:`SEGMENTS` parts of the record whose lines are seen. It is low on noise,
@@ -46,7 +46,7 @@ from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain, dominant_lines, ring_sensor_lines
 from epicycle.pipeline.resample import resample_channel
 from epicycle.pipeline.spectra import order_spectrum, window_values
-from epicycle.pipeline.tacholess_ridge import (
+from epicycle.pipeline.speed.tacholess_ridge import (
     BAND_MARGIN,
     DETECTION_Z,
     FULL_MARGIN,
@@ -287,7 +287,7 @@ class OrderCheck:
     best_ratio : float
         Ratio with the best comb score (1.0 unless it lies outside the main lobe).
     lines_seen : int
-        Comb lines above :data:`~epicycle.pipeline.tacholess_ridge.SEEN_LEVEL`.
+        Comb lines above :data:`~epicycle.pipeline.speed.tacholess_ridge.SEEN_LEVEL`.
     sharpness : float
         Median over the seen lines of the power within ±2 bins over the power within
         ±:data:`SHARP_BAND` orders: 1 when the angle is right over the whole record, lower
@@ -326,7 +326,7 @@ def order_check(
     With the right angle every kinematic line of the whole record collapses into one order
     bin (computed order tracking; Fyfe & Munck 1997, "Analysis of computed order tracking",
     MSSP 11); a path on a wrong ratio puts the lines at the wrong orders, one partly wrong
-    smears them. The scoring is the ridge's (:func:`~epicycle.pipeline.tacholess_ridge.
+    smears them. The scoring is the ridge's (:func:`~epicycle.pipeline.speed.tacholess_ridge.
     comb_score` on the order spectrum, robust z-scores over r), so the confidence means the
     same for every record.
 
@@ -367,7 +367,7 @@ def order_check(
 
 def _confirmed_fraction(x: FloatArray, spr: int, orders: FloatArray, top: float) -> float:
     """Fraction of :data:`SEGMENTS` equal parts of the resampled record in which at least
-    min(:data:`~epicycle.pipeline.tacholess_ridge.SEEN_LINES`, comb size) comb lines are
+    min(:data:`~epicycle.pipeline.speed.tacholess_ridge.SEEN_LINES`, comb size) comb lines are
     seen at their orders (1.0 when the parts would hold fewer than 4 revolutions)."""
     revs = x.size // spr // SEGMENTS
     if revs < 4:

@@ -1,6 +1,6 @@
 """Local-path planet averages: planet separation immune to rigid-body ring motion.
 
-McFadden's windowed separation (:mod:`epicycle.pipeline.tsa`) assumes the sensor hears a
+McFadden's windowed separation (:mod:`epicycle.pipeline.tsa.averages`) assumes the sensor hears a
 planet only while it passes. :func:`local_planet_averages` fits, per planet-tooth bin, the
 pass window together with the carrier orders of the rigid-body ring motion, so a fault on one
 planet is credited to that planet only (see the function's docstring for the model).
@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from epicycle.core import AngleSignal, FloatArray
 from epicycle.errors import SignalError
 from epicycle.kinematics import PlanetaryStage
-from epicycle.pipeline.tsa import (
+from epicycle.pipeline.tsa.averages import (
     RIGID_RING_ORDERS,
     SeparationSettings,
     SyncAverage,
@@ -285,7 +285,7 @@ def local_planet_averages(
 ) -> list[SyncAverage]:
     """Per-planet averages of the local transmission path, immune to rigid-body ring motion.
 
-    McFadden's separation (:func:`epicycle.pipeline.tsa.planet_averages`) credits planet n
+    McFadden's separation (:func:`epicycle.pipeline.tsa.averages.planet_averages`) credits planet n
     with everything the sensor records while n passes it. A real ring also moves as a rigid
     body (rotation, and a translation that a tangential sensor sees as cos(ψ − β) of the
     excitation's direction ψ), so a tooth fault on one planet reaches the sensor at every
@@ -313,7 +313,7 @@ def local_planet_averages(
     -------
     list of SyncAverage
         ``planet1`` … ``planetN``: ``samples`` = a_n (Z_p·Q bins, bin 0 as in
-        :func:`~epicycle.pipeline.tsa.planet_averages`); ``n_averages`` = median of
+        :func:`~epicycle.pipeline.tsa.averages.planet_averages`); ``n_averages`` = median of
         1/(G⁻¹)_nn (the fit's effective count); ``noise_rms`` from the fit residual;
         ``noise_samples`` = half the difference of the fits of even and odd revolutions;
         ``convergence`` as each revolution is added (one fit per revolution: the costly

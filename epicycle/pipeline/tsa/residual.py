@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from epicycle.core import FloatArray
 from epicycle.errors import SignalError
-from epicycle.pipeline.tsa import SyncAverage
+from epicycle.pipeline.tsa.averages import SyncAverage
 
 
 @dataclass(frozen=True)

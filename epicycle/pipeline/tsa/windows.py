@@ -17,7 +17,7 @@ import math
 from epicycle.config import GearboxConfig
 from epicycle.errors import ConfigError
 from epicycle.kinematics import GearTrain, PlanetaryStage
-from epicycle.pipeline.tsa import mesh_per_carrier_rev
+from epicycle.pipeline.tsa.averages import mesh_per_carrier_rev
 
 #: Fewest carrier revolutions of a default window (enough averages when the planets hunt fast).
 MIN_WINDOW_REVS = 16

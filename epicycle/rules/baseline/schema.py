@@ -1,49 +1,17 @@
-"""Baselines: healthy indicator distributions per operating bin, limits, fused health indicators.
+"""The baseline JSON document: schema, validation and loading (never pickle).
 
-A baseline is a JSON document (never pickle), versioned by ``schema_version`` and validated on
-load (errors name the dotted key). It holds, for each indicator and operating bin
-(speed × load, plus the pooled bin ``all``), a tail model (:mod:`epicycle.rules.thresholds`)
-whose limits at the designed ``pfa_alert`` / ``pfa_alarm`` are reported with their intervals;
-for each component a fused health indicator (HI); detection rates when faulty data was given;
-and provenance.
-
-Limit intervals count *runs*, not windows: when the healthy table says which run (``case``) or
-recording each window came from, every tail is fitted with ``n_eff`` = the number of distinct
-runs in its bin, since windows of one run share its operating point and scatter
-(:mod:`epicycle.rules.thresholds`, effective sample size). Schema version 2 adds that ``n_eff``
-and the defect model of the faulty runs (``provenance.defect_model``); version-1 documents,
-which lack both, still load (their intervals count windows).
-
-Fused health indicator (Bechhoefer & Bernhard 2007, "A generalized process for optimal
-threshold setting in HUMS", IEEE Aerospace Conf.): each indicator of the component is mapped
-to a z-score through its transform and healthy mean/spread in the window's operating bin, the
-z-vector is whitened through the healthy correlation (Ledoit–Wolf shrinkage, Ledoit & Wolf
-2004, so few samples still give a positive definite matrix), and HI = √(zᵀ R⁻¹ z). Under H0
-with Gaussian z, HI² of a *new* window is Hotelling T² with estimated mean and covariance:
-HI² · n(n−p)/(p(n+1)(n−1)) ~ F(p, n−p) (Tracy, Young & Mason 1992, phase-II limit), which
-gives the HI limits and widens them when n is small. Rules with ``fusion = "max"`` use the
-one-sided max-z HI of :mod:`epicycle.rules.fusion` instead (the shipped component rules).
-
-Operating-point normalisation (:mod:`epicycle.rules.normalise`): when the healthy table has
-speed/load columns and enough windows, each indicator's expected healthy trend over the
-operating envelope is regressed out before any tail is fitted; limits, z-scores and PD then
-refer to normalised values (``Baseline.prepare``).
-
-Commissioning update (:func:`commission`): the prior (LPM) NIG belief of each transformed
-indicator is rescaled to ``prior_strength`` ν0 pseudo-observations and updated conjugately with
-the machine's healthy windows, so the data dominate once n ≫ ν0 (Murphy 2007); the HI
-correlation is the ν0-weighted mix of prior and data correlations (the posterior mean under an
-inverse-Wishart prior of ν0 degrees of freedom, Gelman et al. 2013 §3.6). Without a prior
-(generic mode) the flat-prior posterior of the data alone is used.
+The document classes (one per JSON object, each validated with its dotted key) and
+:class:`Baseline`, the object the rules consult: tail models and limits per indicator and
+operating bin, fused health indicators, provenance. The method is described in
+:mod:`epicycle.rules.baseline`.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
 import json
 import logging
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -54,25 +22,19 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from scipy import stats
 
 from epicycle.errors import ConfigError
-from epicycle.rules.calibration import cross_validated_pfa
 from epicycle.rules.fusion import hi_limit, max_score, probit_score, sidak_pfa
 from epicycle.rules.fusion import hotelling_limit as hotelling_limit  # re-exported
 from epicycle.rules.fusion import mahalanobis as mahalanobis  # re-exported
 from epicycle.rules.fusion import shrunk_correlation as shrunk_correlation  # re-exported
-from epicycle.rules.normalise import Normaliser, fit_normaliser
+from epicycle.rules.normalise import Normaliser
 from epicycle.rules.ruleset import (
     OPERATING_COLUMNS,
     Fusion,
-    RuleSet,
-    component_of,
     config_error,
 )
 from epicycle.rules.thresholds import (
-    NormalInverseGamma,
     TailModel,
     Transform,
-    exceedance_rate,
-    fit_tail,
 )
 
 log = logging.getLogger(__name__)
@@ -235,7 +197,7 @@ def _column(table: pd.DataFrame, name: str) -> NDArray[np.float64]:
 class DefectDoc(_Doc):
     """One simulated defect: its physical sizes (when known) and the LPM stiffness drop used.
 
-    ``drop_fraction``/``extent_fraction`` are the :class:`~epicycle.models.defects.ToothDefect`
+    ``drop_fraction``/``extent_fraction`` are the :class:`~epicycle.models.lpm.defects.ToothDefect`
     at ``load_nm``; ``drop_range`` spans the drops over the simulated load range (a physical
     defect's drop depends on the load sharing).
     """
@@ -413,9 +375,6 @@ def _zscore(tail: TailDoc, x: NDArray[np.float64]) -> NDArray[np.float64]:
     return (tr.forward(x) - nig.mu) / math.sqrt(nig.beta / nig.alpha)
 
 
-# --------------------------------------------------------------------------- building
-
-
 def indicator_columns(table: pd.DataFrame) -> list[str]:
     """Numeric, non-operating columns with finite values (the indicators of a table)."""
     out = []
@@ -435,337 +394,6 @@ def _limits(tm: TailModel, pfa: float) -> Limit:
 
 def _bin_doc(tm: TailModel, pfa_alert: float, pfa_alarm: float) -> BinDoc:
     return BinDoc(tail=TailDoc.of(tm), alert=_limits(tm, pfa_alert), alarm=_limits(tm, pfa_alarm))
-
-
-def _fit_indicator(
-    x: NDArray[np.float64],
-    keys: NDArray[np.str_],
-    pfas: tuple[float, float],
-    kind: str,
-    groups: NDArray[np.int_] | None = None,
-) -> dict[str, BinDoc]:
-    finite = np.isfinite(x)
-    tail = fit_tail(x, kind=kind, n_eff=_runs_in(groups, finite))  # type: ignore[arg-type]
-    bins = {ALL: _bin_doc(tail, *pfas)}
-    for key in np.unique(keys):
-        rows = (keys == key) & finite
-        xs = x[rows]
-        # windows of one run are correlated: a bin needs enough *runs*, not just windows
-        runs = _runs_in(groups, rows)
-        enough_runs = runs is None or runs >= MIN_BIN_GROUPS
-        if key != ALL and xs.size >= MIN_BIN_SAMPLES and enough_runs and np.std(xs) > 0:
-            tail = fit_tail(xs, kind=kind, n_eff=runs)  # type: ignore[arg-type]
-            bins[str(key)] = _bin_doc(tail, *pfas)
-    return bins
-
-
-def _runs_in(groups: NDArray[np.int_] | None, rows: NDArray[np.bool_]) -> int | None:
-    """Distinct runs among ``rows`` (the effective sample size of their tail), if known."""
-    return None if groups is None else int(np.unique(groups[rows]).size)
-
-
-def health_groups(columns: Iterable[str], rules: RuleSet | None) -> dict[str, tuple[str, ...]]:
-    """Component key → indicators fused into its HI (rules file, else the naming rule)."""
-    cols = list(columns)
-    if rules is not None:
-        return {key: g.columns for key, g in rules.groups(cols).items() if g.rule.health_indicator}
-    out: dict[str, list[str]] = {}
-    for col in cols:
-        comp, planet = component_of(col)
-        out.setdefault(f"{comp}{planet}" if planet else comp, []).append(col)
-    return {k: tuple(v) for k, v in out.items()}
-
-
-def health_fusions(columns: Iterable[str], rules: RuleSet | None) -> dict[str, Fusion]:
-    """Component key → fusion of its HI (``t2`` without a rules file)."""
-    if rules is None:
-        return {}
-    return {key: g.rule.fusion for key, g in rules.groups(list(columns)).items()}
-
-
-def _health_docs(
-    base: Baseline,
-    table: pd.DataFrame,
-    groups: Mapping[str, tuple[str, ...]],
-    fusions: Mapping[str, Fusion],
-) -> dict[str, HealthDoc]:
-    out = {}
-    for key, names in groups.items():
-        z = base.zscores(table, names)
-        n = float(np.count_nonzero(np.all(np.isfinite(z), axis=1)))
-        corr = shrunk_correlation(z)
-        fusion = fusions.get(key, "t2")
-        p = len(names)
-        out[key] = HealthDoc(
-            indicators=tuple(names),
-            correlation=tuple(tuple(r) for r in corr.tolist()),
-            n=n,
-            alert=hi_limit(fusion, p, n, base.pfa_alert),
-            alarm=hi_limit(fusion, p, n, base.pfa_alarm),
-            fusion=fusion,
-        )
-    return out
-
-
-def build_baseline(
-    healthy: pd.DataFrame,
-    *,
-    faulty: pd.DataFrame | None = None,
-    pfa_alert: float = 1e-2,
-    pfa_alarm: float = 1e-3,
-    bins: Bins | None = None,
-    rules: RuleSet | None = None,
-    tail_kind: str = "auto",
-    provenance: Provenance | None = None,
-    extractor: Mapping[str, Any] | None = None,
-    normalise: bool = False,
-) -> Baseline:
-    """Fit a baseline on a table of healthy windows (LPM runs or a machine's recordings).
-
-    Parameters
-    ----------
-    healthy : DataFrame
-        Indicator table(s) of healthy operation (``indicators()`` rows, concatenated).
-    faulty : DataFrame, optional
-        Faulty windows with a ``fault`` column; gives the detection rates (PD) per indicator
-        and per component HI at both limits, per fault.
-    pfa_alert, pfa_alarm : float
-        Designed false-alarm probabilities per evaluated window.
-    bins : Bins, optional
-        Operating bins (default: one pooled bin).
-    rules : RuleSet, optional
-        Which indicators feed which HI (default: the naming rule).
-    tail_kind : str
-        ``auto``, ``normal``, ``gpd`` or ``empirical`` (:func:`~thresholds.fit_tail`).
-    normalise : bool
-        Fit an operating-point normaliser (:mod:`epicycle.rules.normalise`) when the table
-        has operating covariates and enough windows. Off by default: on the LPM Monte-Carlo
-        it raised detection but also the observed false-alarm rate of fresh cases above the
-        design (heteroscedastic residuals), see the rules issue report.
-    """
-    bins = bins or Bins()
-    names = indicator_columns(healthy)
-    if not names:
-        raise ValueError("build_baseline: the healthy table has no indicator columns")
-    keys = bins.keys_of(healthy)
-    pfas = (pfa_alert, pfa_alarm)
-    groups = _groups(healthy)
-    norm = fit_normaliser(healthy, names) if normalise else None
-    prepared = norm.apply(healthy) if norm is not None else healthy
-    docs = {}
-    for name in names:
-        comp, planet = component_of(name)
-        bin_docs = _fit_indicator(_column(prepared, name), keys, pfas, tail_kind, groups)
-        docs[name] = IndicatorDoc(component=comp, planet=planet, bins=bin_docs)
-    base = Baseline(
-        pfa_alert=pfa_alert,
-        pfa_alarm=pfa_alarm,
-        bins=bins,
-        indicators=docs,
-        extractor=dict(extractor or {}),
-        normaliser=norm,
-        calibration=cross_validated_pfa(prepared, names, groups, pfas, tail_kind)
-        if groups is not None
-        else {},
-        provenance=provenance or _provenance("lpm"),
-    )
-    base = base.model_copy(
-        update={
-            "health": _health_docs(
-                base, healthy, health_groups(names, rules), health_fusions(names, rules)
-            )
-        }
-    )
-    if faulty is not None and len(faulty):
-        base = base.model_copy(update={"detection": detection_rates(base, faulty)})
-    return base
-
-
-def _groups(table: pd.DataFrame) -> NDArray[np.int_] | None:
-    for col in ("case", "recording"):
-        if col in table:
-            return pd.factorize(table[col])[0]
-    return None
-
-
-def _provenance(kind: str, **fields: Any) -> Provenance:
-    from epicycle import __version__
-
-    now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-    return Provenance(created_utc=now, package_version=__version__, kind=kind, **fields)
-
-
-def detection_rates(base: Baseline, faulty: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
-    """PD at the alert and alarm limits per indicator / HI and per fault label.
-
-    The label is ``<fault>@<severity>`` when the table has a ``severity`` column (Monte-Carlo
-    tables), else the ``fault`` column, else ``"fault"``.
-    """
-    labels = faulty["fault"].astype(str) if "fault" in faulty else pd.Series("fault", faulty.index)
-    if "severity" in faulty:
-        labels = labels + "@" + faulty["severity"].map(lambda v: f"{float(v):g}")
-    keys = base.bins.keys_of(faulty)
-    prepared = base.prepare(faulty)
-    out: dict[str, dict[str, dict[str, float]]] = {}
-    for fault in sorted(set(labels)):
-        rows = (labels == fault).to_numpy()
-        sub = faulty.loc[rows]
-        for name in base.indicators:
-            x = _column(prepared.loc[rows], name)
-            if np.isfinite(x).any():  # PD is undefined without a judged window
-                out.setdefault(name, {})[fault] = _pd_indicator(base, name, x, keys[rows])
-        for key in base.health:
-            hi = base.health_indicator(sub, key)
-            doc = base.health[key]
-            if not np.isfinite(hi).any():
-                continue
-            out.setdefault(f"hi:{key}", {})[fault] = {
-                "alert": exceedance_rate(hi, doc.alert).value,
-                "alarm": exceedance_rate(hi, doc.alarm).value,
-                "n": float(np.count_nonzero(np.isfinite(hi))),
-            }
-    return out
-
-
-def _pd_indicator(
-    base: Baseline, name: str, x: NDArray[np.float64], keys: NDArray[np.str_]
-) -> dict[str, float]:
-    hit = {"alert": 0, "alarm": 0}
-    n = 0
-    for key in np.unique(keys):
-        rows = (keys == key) & np.isfinite(x)
-        n += int(rows.sum())
-        for level in hit:
-            hit[level] += int(np.count_nonzero(x[rows] > base.level(name, level, str(key))))
-    return {
-        "alert": hit["alert"] / n if n else math.nan,
-        "alarm": hit["alarm"] / n if n else math.nan,
-        "n": float(n),
-    }
-
-
-# --------------------------------------------------------------------------- commissioning
-
-
-def commission(
-    healthy: pd.DataFrame,
-    *,
-    prior: Baseline | None = None,
-    prior_strength: float = 30.0,
-    rules: RuleSet | None = None,
-    recordings: Sequence[str] = (),
-    config_hash: str | None = None,
-    pfa_alert: float = 1e-2,
-    pfa_alarm: float = 1e-3,
-    extractor: Mapping[str, Any] | None = None,
-) -> Baseline:
-    """Adapt a baseline to a machine's own healthy windows (see module docstring).
-
-    Parameters
-    ----------
-    healthy : DataFrame
-        Indicator rows of the machine's healthy recordings.
-    prior : Baseline, optional
-        The LPM baseline; ``None`` (generic mode) learns from the data alone.
-    prior_strength : float
-        ν0, the number of machine windows the prior is worth.
-    """
-    if prior is None:
-        prov = _provenance("commissioned", recordings=tuple(recordings), config_hash=config_hash)
-        return build_baseline(
-            recording_predictive(healthy),
-            pfa_alert=pfa_alert,
-            pfa_alarm=pfa_alarm,
-            rules=rules,
-            tail_kind="normal",
-            provenance=prov,
-            extractor=extractor,
-        )
-    keys = prior.bins.keys_of(healthy)
-    prepared = prior.prepare(healthy)
-    docs = {}
-    for name, doc in prior.indicators.items():
-        x = _column(prepared, name) if name in healthy else np.full(len(healthy), np.nan)
-        docs[name] = _commission_indicator(doc, x, keys, prior_strength, prior)
-    prov = prior.provenance.model_copy(
-        update={
-            "kind": "lpm+commissioned",
-            "recordings": tuple(recordings),
-            "prior_strength": prior_strength,
-        }
-    )
-    base = prior.model_copy(
-        update={"indicators": docs, "provenance": prov, "detection": {}, "calibration": {}}
-    )
-    health = _commission_health(base, prior, healthy, prior_strength)
-    return base.model_copy(update={"health": health})
-
-
-def recording_predictive(table: pd.DataFrame, group: str = "recording") -> pd.DataFrame:
-    """Windows re-centred as a *new* recording would see the baseline (leave-one-out).
-
-    Windows of one recording are correlated (same load, same mounting), so their spread
-    under-states how far the next healthy recording can fall. Each indicator value x of
-    recording r becomes x − mean₋ᵣ + mean, mean₋ᵣ the mean of the other recordings: the
-    cross-validated predictive residual (Stone 1974), which carries the between-recording
-    variance into the limits. Tables with fewer than two recordings are returned unchanged.
-    """
-    if group not in table or table[group].nunique() < 2:
-        return table
-    out = table.copy()
-    labels = table[group].to_numpy()
-    for col in indicator_columns(table):
-        x = table[col].to_numpy(dtype=np.float64)
-        means = pd.Series(x).groupby(labels).mean()
-        grand = float(means.mean())
-        loo = (means.sum() - means) / (means.size - 1)
-        out[col] = x - loo.reindex(labels).to_numpy() + grand
-    return out
-
-
-def _commission_indicator(
-    doc: IndicatorDoc,
-    x: NDArray[np.float64],
-    keys: NDArray[np.str_],
-    nu0: float,
-    prior: Baseline,
-) -> IndicatorDoc:
-    bins = {}
-    for key, bdoc in doc.bins.items():
-        rows = np.isfinite(x) if key == ALL else (keys == key) & np.isfinite(x)
-        tm = bdoc.tail.model()
-        y = tm.transform.forward(x[rows])
-        y = y[np.isfinite(y)]
-        if y.size < 2:
-            bins[key] = bdoc
-            continue
-        nig = NormalInverseGamma.prior(tm.nig.mu, tm.nig.std, nu0).update(y)
-        new = TailModel("normal", tm.n + int(y.size), tm.transform, nig)
-        bins[key] = _bin_doc(new, prior.pfa_alert, prior.pfa_alarm)
-    return doc.model_copy(update={"bins": bins})
-
-
-def _commission_health(
-    base: Baseline, prior: Baseline, healthy: pd.DataFrame, nu0: float
-) -> dict[str, HealthDoc]:
-    out = {}
-    for key, doc in prior.health.items():
-        if not all(name in healthy for name in doc.indicators):
-            out[key] = doc
-            continue
-        z = base.zscores(healthy, doc.indicators)
-        n = float(np.count_nonzero(np.all(np.isfinite(z), axis=1)))
-        corr = (nu0 * np.array(doc.correlation) + n * shrunk_correlation(z)) / (nu0 + n)
-        p, n_eff = len(doc.indicators), nu0 + n
-        out[key] = doc.model_copy(
-            update={
-                "correlation": tuple(tuple(r) for r in corr.tolist()),
-                "n": n_eff,
-                "alert": hi_limit(doc.fusion, p, n_eff, base.pfa_alert),
-                "alarm": hi_limit(doc.fusion, p, n_eff, base.pfa_alarm),
-            }
-        )
-    return out
 
 
 # --------------------------------------------------------------------------- loading
@@ -821,49 +449,3 @@ def load_baseline(path: str | Path) -> Baseline:
     if not isinstance(data, dict):
         raise ConfigError("", f"{p}: a baseline is a JSON object")
     return baseline_from_dict(data, source=str(p))
-
-
-def commission_recordings(
-    recordings: Sequence[Any],
-    cfg: Any,
-    *,
-    prior: Baseline | None = None,
-    rules: RuleSet | None = None,
-    prior_strength: float = 30.0,
-    settings: Any = None,
-) -> Baseline:
-    """Commission a baseline from a machine's healthy recordings (``Recording`` objects).
-
-    Generic mode (no ``[gearbox]``, or no prior): the kinematics-free descriptors of
-    :mod:`epicycle.rules.generic_features`, reference spectra learnt from the recordings and
-    stored in the baseline's ``extractor``. With an LPM prior: the prior's extractor (the
-    pipeline's indicators), updated by :func:`commission`.
-    """
-    sources = tuple(str(getattr(r, "source", "")) for r in recordings)
-    if prior is None or cfg.generic:
-        from epicycle.rules.generic_features import GenericSettings, commissioning_table
-
-        st = settings or GenericSettings()
-        table, ref = commissioning_table(recordings, cfg, st)
-        extractor = {"kind": "generic", "settings": st.to_dict(), "reference_spectra": ref}
-        return commission(
-            table,
-            rules=rules,
-            recordings=sources,
-            config_hash=cfg.config_hash(),
-            extractor=extractor,
-            pfa_alert=rules.pfa_alert if rules else 1e-2,
-            pfa_alarm=rules.pfa_alarm if rules else 1e-3,
-        )
-    from epicycle.rules.diagnosis import extract_indicators
-
-    tables = [
-        extract_indicators(r, cfg, prior).assign(recording=i) for i, r in enumerate(recordings)
-    ]
-    return commission(
-        pd.concat(tables, ignore_index=True),
-        prior=prior,
-        rules=rules,
-        prior_strength=prior_strength,
-        recordings=sources,
-    )

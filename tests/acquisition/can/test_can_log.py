@@ -15,7 +15,7 @@ from epicycle.acquisition import can_log, dbc
 from epicycle.acquisition.base import ReadOptions
 from epicycle.core import Recording
 from epicycle.errors import AcquisitionError, CorruptFileError
-from tests.acquisition_can import FS_HZ, Q_SI, assert_same_channels, daq_recording
+from tests.acquisition.can import FS_HZ, Q_SI, assert_same_channels, daq_recording
 
 
 def write_log(path: Path, frames: list[can.Message]) -> Path:

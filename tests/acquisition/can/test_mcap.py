@@ -17,7 +17,7 @@ from epicycle.acquisition import mcap_io, streams
 from epicycle.acquisition.base import ReadOptions
 from epicycle.core import Channel, Recording, SensorInfo, concatenate
 from epicycle.errors import AcquisitionError, CorruptFileError
-from tests.acquisition_can import assert_same_channels
+from tests.acquisition.can import assert_same_channels
 
 
 def _f32(x: np.ndarray) -> np.ndarray:

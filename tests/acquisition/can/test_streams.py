@@ -14,7 +14,7 @@ from epicycle.acquisition import can_log, dbc, mcap_io, streams
 from epicycle.acquisition.base import ReadOptions, Source
 from epicycle.core import Recording, concatenate
 from epicycle.errors import AcquisitionError
-from tests.acquisition_can import FS_HZ, assert_same_channels, daq_recording
+from tests.acquisition.can import FS_HZ, assert_same_channels, daq_recording
 
 
 def _send_and_log(frames: list[can.Message], channel: str, blf: Path) -> None:

@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from epicycle.config import config_from_dict
-from epicycle.models.default_lpm import STUDY_BODIES, default_lpm, with_default_lpm
+from epicycle.models.lpm.default_lpm import STUDY_BODIES, default_lpm, with_default_lpm
 
 
 def _cfg(zs: int, zp: int, zr: int, n: int = 3) -> Any:

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from epicycle.errors import ConfigError
-from epicycle.models.assembly import MeshInfo
-from epicycle.models.defects import (
+from epicycle.models.lpm.assembly import MeshInfo
+from epicycle.models.lpm.defects import (
     ToothDefect,
     apply_defects,
     defect_window,
     defects_for,
     pairs_in_contact,
 )
-from epicycle.models.params import model_params
+from epicycle.models.lpm.params import model_params
 from tests.models.helpers import lpm_config
 
 EPS = 1.6

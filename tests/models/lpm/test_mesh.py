@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from epicycle.kinematics import PlanetaryStage, mesh_phases
-from epicycle.models.assembly import assemble
-from epicycle.models.mesh import (
+from epicycle.models.lpm.assembly import assemble
+from epicycle.models.lpm.mesh import (
     FourierStiffness,
     MeshStiffness,
     SquareWaveStiffness,
@@ -20,7 +20,7 @@ from epicycle.models.mesh import (
     mesh_facts,
     mesh_shifts,
 )
-from epicycle.models.params import model_params
+from epicycle.models.lpm.params import model_params
 from tests.models.helpers import lpm_config
 
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from epicycle.models.modal import modal
+from epicycle.models.lpm.modal import modal
 from tests.models.helpers import BODY, MESH, lpm_config
 
 
@@ -126,9 +126,9 @@ def test_gyroscopic_option_leaves_modal_mean_stiffness_problem_alone(bench_confi
 
 
 def test_gyroscopic_terms_split_translational_pairs() -> None:
-    from epicycle.models.assembly import assemble
-    from epicycle.models.modal import gyroscopic_frequencies_hz, modes_of
-    from epicycle.models.params import model_params
+    from epicycle.models.lpm.assembly import assemble
+    from epicycle.models.lpm.modal import gyroscopic_frequencies_hz, modes_of
+    from epicycle.models.lpm.params import model_params
 
     asm = assemble(model_params(lpm_config(planets=3)))
     still = gyroscopic_frequencies_hz(asm, 0.0)
@@ -179,8 +179,8 @@ def test_rigid_motions_of_a_free_set_cost_no_energy() -> None:
     """Without supports, rigid motions strain no mesh, bearing or twist spring (3d assembly)."""
     from dataclasses import replace
 
-    from epicycle.models.assembly import assemble
-    from epicycle.models.params import model_params
+    from epicycle.models.lpm.assembly import assemble
+    from epicycle.models.lpm.params import model_params
 
     params = model_params(lpm_config(planets=4, teeth=(40, 20, 80), dof="3d"))
     s = params.sets[0]

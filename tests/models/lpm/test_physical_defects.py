@@ -11,8 +11,8 @@ import pytest
 
 from epicycle.apps.simulate_cmd import _simulate_lpm
 from epicycle.errors import ConfigError
-from epicycle.models.crack_spall import parse_defect
-from epicycle.models.physical_defects import equivalent_drop
+from epicycle.models.lpm.physical_defects import equivalent_drop
+from epicycle.models.tooth.crack_spall import parse_defect
 
 
 def test_drop_grows_with_crack_length(bench_config: Any) -> None:

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from epicycle.errors import ModelError
-from epicycle.models.motor import (
+from epicycle.models.nonlinear.model import torsional_model
+from epicycle.models.nonlinear.motor import (
     Motor,
     kloss_torque_nm,
     law_shape,
@@ -18,7 +19,6 @@ from epicycle.models.motor import (
     steady_speed_rad_s,
     study_torque_nm,
 )
-from epicycle.models.nonlinear import torsional_model
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import pytest
 
 from epicycle.config import config_from_dict
 from epicycle.errors import ConfigError, ModelError
-from epicycle.models import nonlinear as nl
+from epicycle.models.nonlinear import model as nl
 from tests.conftest import CONFIGS
 
 
@@ -195,7 +195,7 @@ def test_kernel_matches_a_slow_root_finding_newmark(single_set) -> None:
     """Independent reference: scipy's root finder on each Newmark step, force law from hertz."""
     from scipy.optimize import root
 
-    from epicycle.models.hertz import mesh_force_n
+    from epicycle.models.tooth.hertz import mesh_force_n
 
     cfg, model = single_set
     h = 1 / 20000.0
@@ -284,7 +284,7 @@ def _series_root(delta, kt, coeff):
 
 
 def test_tabulated_law_matches_an_independent_root_finder() -> None:
-    from epicycle.models import nr_newmark as nr
+    from epicycle.models.nonlinear import nr_newmark as nr
 
     table = nr.normalised_law_table()
     rng = np.random.default_rng(5)
@@ -302,7 +302,7 @@ def test_tabulated_law_matches_an_independent_root_finder() -> None:
 
 @pytest.mark.parametrize("loss", [True, False])
 def test_tabulated_mesh_law_equals_the_direct_law_on_every_branch(loss) -> None:
-    from epicycle.models import nr_newmark as nr
+    from epicycle.models.nonlinear import nr_newmark as nr
 
     table = nr.normalised_law_table()
     kt, coeff, backlash = 4e8, 2e-9, 1e-4
@@ -436,7 +436,7 @@ def test_modified_newton_reduces_to_the_linear_model(request, which) -> None:
 
 def _one_mesh_kernel(coeff_value, f0_mode):
     """Run the step kernel on 3 DOFs and one mesh (δ = θ0 + θ1 + θ2), 50 steps."""
-    from epicycle.models import nr_newmark as nr
+    from epicycle.models.nonlinear import nr_newmark as nr
 
     steps, n, h = 50, 3, 5e-5
     mdiag = np.array([1e-3, 2e-3, 3e-3])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from epicycle.errors import ModelError
-from epicycle.models.integrate import (
+from epicycle.models.solver.integrate import (
     NewmarkSystem,
     blocks,
     modal_form,
@@ -174,17 +174,17 @@ def test_bad_stiffness_array_shape_is_rejected() -> None:
 def test_lpm_fast_path_equals_direct_newmark(variant: str, bench: bool) -> None:
     """The real assembly (time-varying meshes, sun crack, gravity) through both integrators."""
     from epicycle.config import load_config
-    from epicycle.models.assembly import mesh_force_per_nm
-    from epicycle.models.defects import defects_for
-    from epicycle.models.mesh import build_laws
-    from epicycle.models.scenarios import build_scenario
-    from epicycle.models.simulate import (
+    from epicycle.models.lpm.assembly import mesh_force_per_nm
+    from epicycle.models.lpm.defects import defects_for
+    from epicycle.models.lpm.mesh import build_laws
+    from epicycle.models.lpm.simulate import (
         build_model,
         mesh_stiffness,
         nominal_motion,
         static_load_shape,
         system_matrices,
     )  # fmt: skip
+    from epicycle.models.scenarios import build_scenario
     from epicycle.resources import config_path
 
     cfg = load_config(config_path("cantabria_b2b.toml"))

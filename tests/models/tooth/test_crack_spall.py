@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from epicycle.errors import ConfigError
-from epicycle.models.crack_spall import (
+from epicycle.models.tooth.crack_spall import (
     PRESETS,
     RootCrack,
     Spall,
@@ -16,8 +16,8 @@ from epicycle.models.crack_spall import (
     parse_defect,
     stiffness_drop,
 )
-from epicycle.models.geometry import geometry_from_config
-from epicycle.models.tooth_stiffness import ToothMeshStiffness
+from epicycle.models.tooth.geometry import geometry_from_config
+from epicycle.models.tooth.tooth_stiffness import ToothMeshStiffness
 
 LOAD_N = 3000.0
 

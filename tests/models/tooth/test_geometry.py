@@ -9,7 +9,7 @@ import pytest
 
 from epicycle.config import GearGeometry
 from epicycle.errors import ModelError
-from epicycle.models.geometry import (
+from epicycle.models.tooth.geometry import (
     Gear,
     build_mesh,
     geometry_from_config,

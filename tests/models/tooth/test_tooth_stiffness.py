@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from epicycle.models.geometry import geometry_from_config
-from epicycle.models.hertz import (
+from epicycle.models.tooth.geometry import geometry_from_config
+from epicycle.models.tooth.hertz import (
     hertz_deflection_m,
     hertz_force_n,
     hertz_stiffness_n_per_m,
@@ -16,7 +16,7 @@ from epicycle.models.hertz import (
     palmgren_coefficient,
     share_load,
 )
-from epicycle.models.tooth_stiffness import (
+from epicycle.models.tooth.tooth_stiffness import (
     Material,
     ToothMeshStiffness,
     beam_compliances,
@@ -207,7 +207,7 @@ def test_step_average_is_the_mean_over_the_step(sun_mesh) -> None:
 
 def test_mesh_stiffnesses_from_config(bench_config, minimal_config) -> None:
     from epicycle.errors import ModelError
-    from epicycle.models.tooth_stiffness import mesh_stiffnesses
+    from epicycle.models.tooth.tooth_stiffness import mesh_stiffnesses
 
     sun, ring = mesh_stiffnesses(bench_config)
     u = np.linspace(0.0, 2.0, 9).reshape(3, 3)

@@ -9,7 +9,7 @@ from epicycle.config import GearboxConfig, config_from_dict
 from epicycle.core import Channel, Recording
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
-from epicycle.pipeline.speed import (
+from epicycle.pipeline.speed.tacho import (
     FLAG_EXTRA_REMOVED,
     FLAG_INDEX_GAP,
     FLAG_MISSING_BEFORE,
@@ -20,7 +20,7 @@ from epicycle.pipeline.speed import (
     shaft_profile,
     speed_profile,
 )
-from tests.pipeline_speed import analog_tacho, recording, run_up, true_edges
+from tests.pipeline.speed import analog_tacho, recording, run_up, true_edges
 
 FS = 25_600.0
 PPR = 130
@@ -214,7 +214,7 @@ def test_too_few_pulses_raise() -> None:
 
 
 def test_numpy_and_compiled_edge_paths_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    from epicycle.pipeline import speed
+    from epicycle.pipeline.speed import tacho as speed
 
     angle = run_up(2.0, 3.0, 0.5)
     t = np.arange(int(0.5 * FS)) / FS

@@ -9,10 +9,10 @@ from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
-from epicycle.pipeline.speed import speed_profile
-from epicycle.pipeline.tacholess import _fused_angle_error, comb_orders, track_speed
-from epicycle.pipeline.tacholess_ridge import viterbi
-from tests.pipeline_speed import analog_tacho, run_up
+from epicycle.pipeline.speed.tacho import speed_profile
+from epicycle.pipeline.speed.tacholess import _fused_angle_error, comb_orders, track_speed
+from epicycle.pipeline.speed.tacholess_ridge import viterbi
+from tests.pipeline.speed import analog_tacho, run_up
 
 FS = 8192.0
 
@@ -45,7 +45,7 @@ def test_comb_orders_of_the_bench(bench_config: GearboxConfig) -> None:
 
 
 def test_comb_harmonics_fill_the_band() -> None:
-    from epicycle.pipeline.tacholess import comb_harmonics
+    from epicycle.pipeline.speed.tacholess import comb_harmonics
 
     top = 1500 / 60 * 16 / 81  # carrier at full sun speed, rev/s
     assert comb_harmonics(65.0, top, 20480.0) == 12  # 5 kHz / (65·4.94·1.15) = 13.5 → cap 12
@@ -238,7 +238,7 @@ def _speed_error(prof, angle, t0_s: float, t1_s: float) -> np.ndarray:  # type: 
 
 def test_comb_score_matches_slow_loop() -> None:
     """Vectorised comb score = the definition, evaluated tooth by tooth."""
-    from epicycle.pipeline.tacholess_ridge import SUBHARMONIC_WEIGHT, comb_score
+    from epicycle.pipeline.speed.tacholess_ridge import SUBHARMONIC_WEIGHT, comb_score
 
     rng = np.random.default_rng(3)
     ev = rng.normal(size=(4, 300)).astype(np.float32)
@@ -299,7 +299,7 @@ def test_order_check_finds_a_wrong_ratio(bench_config: GearboxConfig) -> None:
     """A profile at 4/3 of the true speed: the order check points back by 3/4, and the
     confidence of the wrong profile is low."""
     from epicycle.core import SpeedProfile
-    from epicycle.pipeline.tacholess import order_check
+    from epicycle.pipeline.speed.tacholess import order_check
 
     duration = 6.0
     angle = run_up(3.0, 3.6, duration)
@@ -335,7 +335,7 @@ def _fixed_axis_gear(angle, duration_s: float, snr_db: float, seed: int) -> np.n
 @pytest.mark.parametrize("snr_db", [20.0, 10.0])
 def test_fixed_axis_gear_run_up(snr_db: float) -> None:
     """Run-up 600 → 2400 rpm of a generic gear, comb = GMF harmonics of the pinion."""
-    from epicycle.pipeline.tacholess import tacholess_profile
+    from epicycle.pipeline.speed.tacholess import tacholess_profile
 
     duration = 6.0
     angle = run_up(10.0, 40.0, duration)
@@ -377,7 +377,7 @@ def test_wrong_ratio_profile_is_moved_back(bench_config: GearboxConfig) -> None:
     """Given a profile at 4/3 of the speed, the order-domain check rescales and re-refines it
     to the true speed, with a high confidence."""
     from epicycle.core import SpeedProfile
-    from epicycle.pipeline.tacholess import _checked
+    from epicycle.pipeline.speed.tacholess import _checked
 
     duration = 6.0
     angle = run_up(3.0, 3.6, duration)
@@ -462,7 +462,7 @@ def test_another_planetary_set_four_planets() -> None:
     """A 19/31/81 set with 4 planets (not the study's set, not the LPM): the comb of its
     planet-pass-surviving lines tracks a run-up of the carrier 2 → 3.5 rev/s at 15 dB."""
     from epicycle.kinematics import PlanetaryStage
-    from epicycle.pipeline.tacholess import tacholess_profile
+    from epicycle.pipeline.speed.tacholess import tacholess_profile
 
     stage = PlanetaryStage.equally_spaced(19, 31, 81, 4)
     train = GearTrain(stage)

@@ -1,7 +1,7 @@
 """Tests of planetary TSA, residual signals, condition indicators and their streaming form.
 
 Shared synthetic signal generators live here (test-only): a ring-sensor signal built directly
-in carrier angle from the kinematics of :mod:`epicycle.pipeline.tsa`, with optional local
+in carrier angle from the kinematics of :mod:`epicycle.pipeline.tsa.averages`, with optional local
 defects on one planet tooth or one sun tooth.
 """
 

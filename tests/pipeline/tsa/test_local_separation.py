@@ -17,9 +17,9 @@ import pytest
 from epicycle.core import AngleSignal
 from epicycle.errors import SignalError
 from epicycle.pipeline import evidence as ev
-from epicycle.pipeline import tsa
-from epicycle.pipeline.local_separation import local_planet_averages
-from tests.pipeline_tsa import BENCH_STAGE
+from epicycle.pipeline.tsa import averages as tsa
+from epicycle.pipeline.tsa.local_separation import local_planet_averages
+from tests.pipeline.tsa import BENCH_STAGE
 
 Q = 12
 M = 65

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from epicycle.errors import SignalError
-from epicycle.pipeline.residual import (
+from epicycle.pipeline.tsa.residual import (
     OrderModel,
     decompose,
     difference_signal,

@@ -11,9 +11,9 @@ from epicycle.core import AngleSignal
 from epicycle.errors import SignalError
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline import metrics as mt
-from epicycle.pipeline import tsa
-from epicycle.pipeline.residual import OrderModel, residual_signal
-from tests.pipeline_tsa import BENCH_STAGE, Defects, ring_sensor_signal
+from epicycle.pipeline.tsa import averages as tsa
+from epicycle.pipeline.tsa.residual import OrderModel, residual_signal
+from tests.pipeline.tsa import BENCH_STAGE, Defects, ring_sensor_signal
 
 Q = 12  # samples per tooth of the synthetic signals (780 = 65·12 per carrier rev)
 

@@ -9,7 +9,7 @@ import pytest
 from epicycle.config import load_config
 from epicycle.errors import ConfigError
 from epicycle.kinematics import PlanetaryStage
-from epicycle.pipeline.windows import default_window_revs, planet_hunting_revs
+from epicycle.pipeline.tsa.windows import default_window_revs, planet_hunting_revs
 from epicycle.resources import config_path
 
 EQUAL3 = tuple(math.radians(a) for a in (0.0, 120.0, 240.0))
@@ -36,7 +36,7 @@ def test_default_window_is_whole_hunting_periods() -> None:
 
 def test_local_evidence_needs_a_hunting_period(bench_config) -> None:  # type: ignore[no-untyped-def]
     from epicycle.pipeline import indicators
-    from tests.pipeline_tsa import Defects, synthetic_recording
+    from tests.pipeline.tsa import Defects, synthetic_recording
 
     rec = synthetic_recording(duration_s=5.5, defects=Defects(planet=2))
     short = indicators(rec, bench_config, window_revs=8)

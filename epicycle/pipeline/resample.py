@@ -41,7 +41,7 @@ from scipy.fft import next_fast_len
 from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
-from epicycle.pipeline.speed import shaft_profile
+from epicycle.pipeline.speed.tacho import shaft_profile
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +110,7 @@ def order_track(
     rec : Recording
         The recording.
     speed : SpeedProfile
-        Angle of a shaft vs time (from :func:`epicycle.pipeline.speed.speed_profile`).
+        Angle of a shaft vs time (from :func:`epicycle.pipeline.speed.tacho.speed_profile`).
     channel : str
         Channel to resample.
     shaft : str, optional

@@ -34,18 +34,17 @@ from numpy.typing import NDArray
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import ConfigError
-from epicycle.models.assembly import (
+from epicycle.models.lpm.assembly import (
     mesh_force_per_nm,
 )
-from epicycle.models.channels import (
+from epicycle.models.lpm.channels import (
     angle_origin_rad,
     sensor_channels,
     tacho_channel,
     torque_channel,
 )
-from epicycle.models.defects import ToothDefect, defects_for
-from epicycle.models.integrate import small_blas
-from epicycle.models.lpm_model import (
+from epicycle.models.lpm.defects import ToothDefect, defects_for
+from epicycle.models.lpm.lpm_model import (
     DEFAULT_REFERENCE_LOAD_NM,
     DEFAULT_RPM,
     Model,
@@ -55,12 +54,12 @@ from epicycle.models.lpm_model import (
     nominal_motion,
     reference_load_nm,
 )
-from epicycle.models.mesh import (
+from epicycle.models.lpm.mesh import (
     MeshStiffness,
     build_laws,
 )
-from epicycle.models.params import Variant
-from epicycle.models.response import (
+from epicycle.models.lpm.params import Variant
+from epicycle.models.lpm.response import (
     DAMPING_HIGH_FRACTION,
     MAX_PREROLL_S,
     PREROLL_TIME_CONSTANTS,
@@ -72,8 +71,7 @@ from epicycle.models.response import (
     system_matrices,
     with_preroll,
 )
-from epicycle.models.scenarios import Points, Scenario, build_scenario
-from epicycle.models.stiffness_grid import (
+from epicycle.models.lpm.stiffness_grid import (
     LOAD_LEVELS,
     MAX_GRAVITY_MODULATION,
     MEAN_SAMPLES,
@@ -83,6 +81,8 @@ from epicycle.models.stiffness_grid import (
     mesh_stiffness,
     with_law_means,
 )
+from epicycle.models.scenarios import Points, Scenario, build_scenario
+from epicycle.models.solver.integrate import small_blas
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]

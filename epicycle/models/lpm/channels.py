@@ -17,12 +17,11 @@ from numpy.typing import NDArray
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, SensorInfo
 from epicycle.errors import ConfigError
-from epicycle.models.assembly import (
+from epicycle.models.lpm.assembly import (
     MeshInfo,
 )
-from epicycle.models.integrate import Response
-from epicycle.models.lpm_model import Model, Motion
-from epicycle.models.response import static_load_shape
+from epicycle.models.lpm.lpm_model import Model, Motion
+from epicycle.models.lpm.response import static_load_shape
 from epicycle.models.sensor import (
     add_noise,
     first_edge_index,
@@ -30,6 +29,7 @@ from epicycle.models.sensor import (
     ring_sensor_channel,
     tacho_pulses,
 )
+from epicycle.models.solver.integrate import Response
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -92,7 +92,7 @@ def angle_origin_rad(cfg: GearboxConfig, model: Model, motion: Motion, tacho: Ch
 
     The pipeline sets carrier angle 0 at the first detected tacho edge (at the first whole
     revolution of the wheel after it for a missing-tooth wheel whose gap lies in the record;
-    :func:`epicycle.pipeline.speed.profile_from_edges`), and ARCHITECTURE measures
+    :func:`epicycle.pipeline.speed.tacho.profile_from_edges`), and ARCHITECTURE measures
     ``[[sensors]] angle_deg`` from there. A record starting inside a pulse has its first edge
     one band later, so the origin is taken from the pulses actually recorded
     (:func:`~epicycle.models.sensor.first_edge_index`). 0 when the record holds no edge.

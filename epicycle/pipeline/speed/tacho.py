@@ -27,7 +27,7 @@ methods for rotating machinery analysis", Proc. IMAC XXI):
    with an overall speed-quality score in [0, 1].
 
 Without a usable tacho, :func:`speed_profile` falls back to the tacholess estimate of
-:mod:`epicycle.pipeline.tacholess`.
+:mod:`epicycle.pipeline.speed.tacholess`.
 """
 
 from __future__ import annotations
@@ -624,7 +624,7 @@ def speed_profile(rec: Recording, cfg: GearboxConfig, *, shaft: str | None = Non
 
     The tacho (``[tacho]`` of the config) is used when it yields a quality of at least
     :data:`MIN_TACHO_QUALITY`; otherwise the speed is estimated from the first configured
-    accelerometer by tracking the mesh order (:func:`epicycle.pipeline.tacholess.
+    accelerometer by tracking the mesh order (:func:`epicycle.pipeline.speed.tacholess.
     tacholess_profile`). ``SpeedProfile.source`` says which was used.
 
     Parameters
@@ -657,7 +657,7 @@ def _vibration_fallback(
     rec: Recording, cfg: GearboxConfig, tacho: SpeedProfile | None
 ) -> SpeedProfile:
     """The vibration estimate, unless a (poor) tacho profile scores better."""
-    from epicycle.pipeline.tacholess import tacholess_from_config
+    from epicycle.pipeline.speed.tacholess import tacholess_from_config
 
     try:
         estimate = tacholess_from_config(rec, cfg)

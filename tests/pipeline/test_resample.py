@@ -10,8 +10,8 @@ from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain, PlanetaryStage
 from epicycle.pipeline.resample import fft_lowpass, order_track, plan_resampling
 from epicycle.pipeline.spectra import order_spectrum
-from epicycle.pipeline.speed import detect_edges, profile_from_edges
-from tests.pipeline_speed import analog_tacho, run_up, wobble
+from epicycle.pipeline.speed.tacho import detect_edges, profile_from_edges
+from tests.pipeline.speed import analog_tacho, run_up, wobble
 
 FS = 25_600.0
 PPR = 130

@@ -290,7 +290,7 @@ def test_gyroscopic_option_is_small_at_bench_speed() -> None:
 
 def test_a_plugged_in_stiffness_law_is_used(bench_config: Any) -> None:
     """Any MeshStiffness (e.g. a tooth-level model) replaces the built-in law of one mesh."""
-    from epicycle.models.mesh import MeshStiffness
+    from epicycle.models.lpm.mesh import MeshStiffness
 
     class Constant:
         def __call__(self, mesh_cycles: np.ndarray, load_n: float) -> np.ndarray:

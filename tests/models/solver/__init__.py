@@ -1,0 +1,1 @@
+"""Tests of the gear-agnostic Newmark/Woodbury solver."""

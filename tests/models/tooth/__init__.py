@@ -1,0 +1,1 @@
+"""Tests of tooth contact physics: involute geometry, energy stiffness, cracks, spalls."""

@@ -1,0 +1,1 @@
+"""Tests of the signal-processing pipeline: spectra, envelope, evidence, indicators, streaming."""
