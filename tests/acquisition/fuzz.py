@@ -283,7 +283,7 @@ def written_seed(suffix: str) -> Seed:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"written{suffix}"
         if suffix in (".blf", ".asc"):
-            from tests.acquisition_can import daq_recording
+            from tests.acquisition.can import daq_recording
 
             write(daq_recording(n_samples=600, n_channels=2), path)
         elif suffix == ".mcap":
