@@ -26,6 +26,30 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
+#: Standard acceleration of gravity g_n, m/s² per g (3rd CGPM 1901; BIPM SI brochure, 9th ed.
+#: 2019). The one value of g in epicycle: unit conversion, mV/g sensitivities, carrier weight.
+STANDARD_GRAVITY_M_PER_S2 = 9.80665
+
+
+def sensitivity_v_per_m_s2(sensitivity_mv_per_g: float) -> float:
+    """Accelerometer sensitivity in V per m/s² from the data-sheet value in mV/g.
+
+    S [V/(m/s²)] = S [mV/g] · 10⁻³ / g_n (the IEEE Std 1451.4 TEDS convention of quoting
+    sensitivity per standard gravity).
+
+    Parameters
+    ----------
+    sensitivity_mv_per_g : float
+        Sensitivity, mV per g (e.g. 100 for a typical ICP accelerometer).
+
+    Returns
+    -------
+    float
+        Sensitivity, V per m/s².
+    """
+    return sensitivity_mv_per_g * 1e-3 / STANDARD_GRAVITY_M_PER_S2
+
+
 QUANTITIES = frozenset(
     {
         "acceleration",

@@ -32,6 +32,8 @@ from typing import Any, Literal
 import numpy as np
 
 from epicycle.config import GearboxConfig, GearboxSection
+from epicycle.core import SpeedProfile
+from epicycle.errors import SignalError
 
 Member = Literal["sun", "carrier", "ring"]
 MEMBERS: tuple[Member, ...] = ("sun", "carrier", "ring")
@@ -419,3 +421,41 @@ def dominant_lines(lines: Sequence[Line]) -> list[Line]:
         if cur is None or line.amplitude > cur.amplitude + 1e-12:
             best[line.harmonic] = line
     return [best[h] for h in sorted(best)]
+
+
+def shaft_profile(profile: SpeedProfile, train: GearTrain, shaft: str) -> SpeedProfile:
+    """Speed profile of another shaft of the gearbox, through kinematics.
+
+    The angle is scaled by ``|GearTrain.ratio(shaft, profile.shaft)|`` (rigid-body
+    kinematics, Willis' equation); time knots, source, quality and flags are kept.
+
+    Parameters
+    ----------
+    profile : SpeedProfile
+        Measured profile of ``profile.shaft``.
+    train : GearTrain
+        The gearbox kinematics.
+    shaft : str
+        Target shaft (``"sun"``, ``"carrier"``, ``"planet"``, a parallel-stage shaft ...).
+
+    Raises
+    ------
+    SignalError
+        If the target shaft is held still (no angle to track) or unknown.
+    """
+    if shaft == profile.shaft:
+        return profile
+    try:
+        ratio = abs(train.ratio(shaft, profile.shaft))
+    except (KeyError, ValueError) as err:
+        raise SignalError(f"shaft_profile: {err}") from err
+    if ratio == 0.0:
+        raise SignalError(f"shaft_profile: shaft {shaft!r} is fixed; it has no angle to track")
+    return SpeedProfile(
+        shaft=shaft,
+        times_s=profile.times_s,
+        angle_rev=profile.angle_rev * ratio,
+        source=profile.source,
+        quality=profile.quality,
+        pulse_flags=profile.pulse_flags,
+    )

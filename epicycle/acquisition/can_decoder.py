@@ -20,7 +20,7 @@ import datetime as dt
 import logging
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -29,11 +29,13 @@ from numpy.typing import NDArray
 from epicycle.acquisition import dbc
 from epicycle.acquisition.base import StreamHealth
 from epicycle.acquisition.units import gaps_from_nan
-from epicycle.core import Channel, Recording, SensorInfo
+from epicycle.core import Channel, Recording, SensorInfo, sensitivity_v_per_m_s2
 from epicycle.errors import AcquisitionError
 
 if TYPE_CHECKING:
     import can
+
+    from epicycle.config import GearboxConfig
 
 log = logging.getLogger(__name__)
 
@@ -205,6 +207,56 @@ class ChannelMap:
     sensors: Mapping[str, SensorInfo]
 
 
+# --------------------------------------------------------------------------- channel names
+
+
+def channel_map(layout: dbc.DaqLayout, config: GearboxConfig | None) -> ChannelMap:
+    """Map DAQ channels to a gearbox config: accelerometer k → ``config.sensors[k]``.
+
+    The tacho frame becomes ``config.tacho.channel``. Without a config the DBC names stay.
+    """
+    if config is None:
+        return ChannelMap({}, {})
+    specs = sorted(layout.accel.values(), key=lambda s: s.daq_index)
+    names: dict[str, str] = {}
+    sensors: dict[str, SensorInfo] = {}
+    for spec, sensor in zip(specs, config.sensors, strict=False):
+        names[spec.channel] = sensor.channel
+        mv_per_g = sensor.sensitivity_mv_per_g
+        sensors[sensor.channel] = SensorInfo(
+            location=sensor.location,
+            direction=sensor.direction,
+            angle_deg=sensor.angle_deg,
+            sensitivity_v_per_unit=None if mv_per_g is None else sensitivity_v_per_m_s2(mv_per_g),
+        )
+    if config.tacho is not None:
+        names[layout.tacho_channel] = config.tacho.channel
+    return ChannelMap(names, sensors)
+
+
+def rename_for_config(rec: Recording, config: GearboxConfig) -> Recording:
+    """Give decoded DAQ channels the config's names (file reads; streams use :func:`channel_map`).
+
+    Accelerometer channel k becomes ``config.sensors[k].channel`` and the tacho channel
+    ``config.tacho.channel``, unless the recording already has those names.
+    """
+    names: dict[str, str] = {}
+    accel = [c.name for c in rec.by_quantity("acceleration")]
+    wanted = [s.channel for s in config.sensors]
+    if not any(w in rec for w in wanted):
+        names.update(zip(accel, wanted, strict=False))
+    tachos = rec.by_quantity("tacho")
+    if config.tacho is not None and tachos and config.tacho.channel not in rec:
+        names[tachos[0].name] = config.tacho.channel
+    if not names:
+        return rec
+    channels = [replace(c, name=names.get(c.name, c.name)) for c in rec.channels.values()]
+    return Recording(channels, rec.start_time, rec.source, rec.metadata, rec.history)
+
+
+# --------------------------------------------------------------------------- decoder
+
+
 class FrameDecoder:
     """Incremental decoder: CAN frames in, consecutive Recording blocks out.
 
@@ -217,7 +269,7 @@ class FrameDecoder:
     fs_hz : float, optional
         Sample rate to use until (or if never) a config frame announces it, Hz.
     mapping : ChannelMap, optional
-        Channel names and sensor info (see :func:`epicycle.acquisition.streams.channel_map`).
+        Channel names and sensor info (see :func:`channel_map`).
     source : str
         Path or URI recorded in each block.
     health : StreamHealth, optional

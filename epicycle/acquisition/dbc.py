@@ -35,13 +35,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from epicycle.core import STANDARD_GRAVITY_M_PER_S2 as STANDARD_GRAVITY_M_PER_S2
 from epicycle.core import Channel, Recording
 from epicycle.errors import AcquisitionError, MissingDependencyError
 
 log = logging.getLogger(__name__)
 
-#: Standard gravity, m/s² per g (CGPM 1901; ISO 80000-3).
-STANDARD_GRAVITY_M_PER_S2 = 9.80665
 #: Samples carried by one accelerometer frame.
 SAMPLES_PER_FRAME = 20
 #: Edge fields carried by one tacho frame.

@@ -24,9 +24,9 @@ from types import ModuleType
 from urllib.parse import urlsplit
 
 from epicycle.acquisition.base import MAX_CHANNELS, FileFormat, ReadOptions, Source, suffix_of
-from epicycle.acquisition.units import STANDARD_GRAVITY_M_PER_S2, volts_to_acceleration
+from epicycle.acquisition.units import volts_to_acceleration
 from epicycle.config import GearboxConfig, SensorSection
-from epicycle.core import Channel, Recording, SensorInfo
+from epicycle.core import Channel, Recording, SensorInfo, sensitivity_v_per_m_s2
 from epicycle.errors import (
     AcquisitionError,
     ConfigError,
@@ -235,7 +235,7 @@ def read(
     rec = _call_reader(fmt, p, opts)
     if config is not None and fmt.name == "can-log":
         # DAQ frames carry no names: channels come back as the DBC names them (acc0, tacho)
-        from epicycle.acquisition.streams import rename_for_config
+        from epicycle.acquisition.can_decoder import rename_for_config
 
         rec = rename_for_config(rec, config)
     rec = _postprocess(rec, p, opts, config)
@@ -326,7 +326,7 @@ def _sensor_channel(ch: Channel, sensor: SensorSection, key: str, path: Path) ->
         )
     base = ch.sensor or SensorInfo()
     configured = (
-        sensor.sensitivity_mv_per_g * 1e-3 / STANDARD_GRAVITY_M_PER_S2
+        sensitivity_v_per_m_s2(sensor.sensitivity_mv_per_g)
         if sensor.sensitivity_mv_per_g is not None
         else None
     )

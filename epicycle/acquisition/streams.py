@@ -6,7 +6,7 @@ manager whose ``close()`` is idempotent. URIs:
 
 * ``can://<interface>/<channel>?dbc=FILE&block=N&fs_hz=F&idle=S&bitrate=B&data_bitrate=B``
   — python-can bus (``virtual`` for tests, ``socketcan``, ``udp_multicast``, ...), decoded by
-  :class:`~epicycle.acquisition.can_log.FrameDecoder`; ``idle`` ends the stream after S
+  :class:`~epicycle.acquisition.FrameDecoder`; ``idle`` ends the stream after S
   seconds without frames (default: run until closed).
 * ``replay://FILE?rate=1.0&block=N&dbc=FILE`` — a CAN log replayed frame by frame through
   the same decoder as a live bus (``can.LogReader`` + ``can.MessageSync`` at ``rate`` × the
@@ -28,14 +28,16 @@ import threading
 import time
 import urllib.parse
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from epicycle.acquisition import can_log, dbc, mcap_io
 from epicycle.acquisition.base import ReadOptions, StreamHealth
-from epicycle.core import Recording, SensorInfo
+from epicycle.acquisition.can_decoder import FrameDecoder, channel_map
+from epicycle.acquisition.can_decoder import rename_for_config as rename_for_config
+from epicycle.core import Recording
 from epicycle.errors import AcquisitionError
 
 if TYPE_CHECKING:
@@ -137,64 +139,18 @@ class _BaseSource:
             yield block
 
 
-def channel_map(layout: dbc.DaqLayout, config: GearboxConfig | None) -> can_log.ChannelMap:
-    """Map DAQ channels to a gearbox config: accelerometer k → ``config.sensors[k]``.
-
-    The tacho frame becomes ``config.tacho.channel``. Without a config the DBC names stay.
-    """
-    if config is None:
-        return can_log.ChannelMap({}, {})
-    specs = sorted(layout.accel.values(), key=lambda s: s.daq_index)
-    names: dict[str, str] = {}
-    sensors: dict[str, SensorInfo] = {}
-    for spec, sensor in zip(specs, config.sensors, strict=False):
-        names[spec.channel] = sensor.channel
-        mv_per_g = sensor.sensitivity_mv_per_g
-        sensors[sensor.channel] = SensorInfo(
-            location=sensor.location,
-            direction=sensor.direction,
-            angle_deg=sensor.angle_deg,
-            sensitivity_v_per_unit=None
-            if mv_per_g is None
-            else mv_per_g / 1000.0 / dbc.STANDARD_GRAVITY_M_PER_S2,
-        )
-    if config.tacho is not None:
-        names[layout.tacho_channel] = config.tacho.channel
-    return can_log.ChannelMap(names, sensors)
-
-
-def rename_for_config(rec: Recording, config: GearboxConfig) -> Recording:
-    """Give decoded DAQ channels the config's names (file reads, as :func:`channel_map`).
-
-    Accelerometer channel k becomes ``config.sensors[k].channel`` and the tacho channel
-    ``config.tacho.channel``, unless the recording already has those names.
-    """
-    names: dict[str, str] = {}
-    accel = [c.name for c in rec.by_quantity("acceleration")]
-    wanted = [s.channel for s in config.sensors]
-    if not any(w in rec for w in wanted):
-        names.update(zip(accel, wanted, strict=False))
-    tachos = rec.by_quantity("tacho")
-    if config.tacho is not None and tachos and config.tacho.channel not in rec:
-        names[tachos[0].name] = config.tacho.channel
-    if not names:
-        return rec
-    channels = [replace(c, name=names.get(c.name, c.name)) for c in rec.channels.values()]
-    return Recording(channels, rec.start_time, rec.source, rec.metadata, rec.history)
-
-
 def _decoder(
     parsed: ParsedUri,
     config: GearboxConfig | None,
     health: StreamHealth,
     uri: str,
     batch_frames: int = LIVE_BATCH_FRAMES,
-) -> can_log.FrameDecoder:
+) -> FrameDecoder:
     layout = dbc.load_layout(parsed.params.get("dbc"))
     fs = parsed.number("fs_hz", None)
     if fs is None and config is not None:
         fs = config.recording.fs_hz
-    return can_log.FrameDecoder(
+    return FrameDecoder(
         layout,
         block_samples=parsed.integer("block", DEFAULT_BLOCK_SAMPLES),
         fs_hz=fs,
@@ -322,7 +278,7 @@ class ReplaySource(_BaseSource):
             raise AcquisitionError(f"{uri}: rate must be >= 0 (0 = as fast as possible)")
         self.rate = rate
         self._config = config
-        self.decoder: can_log.FrameDecoder | None = None
+        self.decoder: FrameDecoder | None = None
         if self.path.name.lower().endswith(CAN_SUFFIXES):
             batch = FAST_BATCH_FRAMES if rate == 0 else LIVE_BATCH_FRAMES
             self.decoder = _decoder(self._parsed, config, self.health, uri, batch)
@@ -332,7 +288,7 @@ class ReplaySource(_BaseSource):
             return self._count(self._can_blocks(self.decoder))
         return self._count(self._file_blocks())
 
-    def _can_blocks(self, decoder: can_log.FrameDecoder) -> Iterator[Recording]:
+    def _can_blocks(self, decoder: FrameDecoder) -> Iterator[Recording]:
         stopped, feed = self._stop.is_set, decoder.feed
         for msg in paced_frames(can_log.iter_frames(self.path), self.rate):
             blocks = feed(msg)

@@ -20,12 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from epicycle.core import Channel, SensorInfo
+from epicycle.core import STANDARD_GRAVITY_M_PER_S2 as STANDARD_GRAVITY_M_PER_S2
+from epicycle.core import Channel, SensorInfo, sensitivity_v_per_m_s2
 
 log = logging.getLogger(__name__)
-
-#: Standard acceleration of gravity, m/s² (CGPM 1901, SI brochure 9th ed.).
-STANDARD_GRAVITY_M_PER_S2 = 9.80665
 
 
 @dataclass(frozen=True)
@@ -196,7 +194,7 @@ def volts_to_acceleration(channel: Channel, sensitivity_mv_per_g: float) -> Chan
     a [m/s²] = u [V] / (S [mV/g] · 1e-3 / g_n)  (IEEE Std 1451.4 TEDS convention: sensitivity
     at the reference frequency, volts per unit of the physical quantity).
     """
-    v_per_unit = sensitivity_mv_per_g * 1e-3 / STANDARD_GRAVITY_M_PER_S2
+    v_per_unit = sensitivity_v_per_m_s2(sensitivity_mv_per_g)
     base = channel.sensor or SensorInfo()
     sensor = SensorInfo(base.location, base.direction, base.angle_deg, v_per_unit)
     return channel.with_samples(

@@ -72,7 +72,7 @@ def write_recording_report(
         if cfg.gearbox is None:
             figures += _generic_figures(rec, cfg, folder, stem)
         else:
-            figures += _gearbox_figures(rec, cfg, folder, stem)
+            figures += _gearbox_figures(rec, cfg, folder, stem, diagnosis_angle_deg(diagnosis))
     except EpicycleError as err:
         notes.append(f"Some figures could not be drawn: {err}")
         log.warning("%s: figures incomplete: %s", rec.source, err)
@@ -91,7 +91,11 @@ def write_recording_report(
 
 
 def _gearbox_figures(
-    rec: Recording, cfg: GearboxConfig, folder: Path, stem: str
+    rec: Recording,
+    cfg: GearboxConfig,
+    folder: Path,
+    stem: str,
+    judged_angle_deg: float | None,
 ) -> list[tuple[str, Path]]:
     from epicycle.apps.orders import analyse_orders
 
@@ -134,7 +138,7 @@ def _gearbox_figures(
                 ),
             )
         )
-    averages = _averages(rec, cfg, result.channel, prof)
+    averages = _averages(rec, cfg, result.channel, prof, judged_angle_deg)
     if averages:
         out.append(
             (
@@ -145,7 +149,28 @@ def _gearbox_figures(
     return out
 
 
-def _averages(rec: Recording, cfg: GearboxConfig, channel: str, prof: Any) -> dict[str, np.ndarray]:
+def diagnosis_angle_deg(diagnosis: Mapping[str, Any]) -> float | None:
+    """The sensor angle the diagnosis separated the planets with (its indicator table), degrees.
+
+    Parameters
+    ----------
+    diagnosis : Mapping
+        The Diagnosis JSON of the recording.
+
+    Returns
+    -------
+    float or None
+        ``indicators["sensor_angle_deg"]`` when finite, else ``None``.
+    """
+    value = diagnosis.get("indicators", {}).get("sensor_angle_deg")
+    return float(value) if value is not None and np.isfinite(value) else None
+
+
+def _averages(
+    rec: Recording, cfg: GearboxConfig, channel: str, prof: Any, judged_angle_deg: float | None
+) -> dict[str, np.ndarray]:
+    """Carrier, planet and sun averages, separated at the angle the diagnosis used."""
+    from epicycle.pipeline.indicator_table import separation_angle_deg
     from epicycle.pipeline.resample import order_track
     from epicycle.pipeline.tsa import averages as tsa
 
@@ -163,10 +188,13 @@ def _averages(rec: Recording, cfg: GearboxConfig, channel: str, prof: Any) -> di
     )
     if sig.n_revs < 2:
         return {}
-    out = {"carrier TSA": tsa.carrier_tsa(sig, stage).samples}
-    angle = cfg.sensor(channel).angle_deg if channel in [s.channel for s in cfg.sensors] else None
+    carrier = tsa.carrier_tsa(sig, stage)
+    out = {"carrier TSA": carrier.samples}
+    angle = judged_angle_deg
     if angle is None:
-        angle = tsa.estimate_planet_pass_phase(sig, stage).sensor_angle_deg
+        configured = [s.angle_deg for s in cfg.sensors if s.channel == channel]
+        phase = tsa.planet_pass_phase(carrier, stage)
+        angle = separation_angle_deg(phase, configured[0] if configured else None)
     planets, sun = tsa.separate(sig, stage, angle)
     out.update({f"planet {i + 1}": p.samples for i, p in enumerate(planets)})
     out["sun"] = sun.samples

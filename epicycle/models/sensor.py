@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from epicycle.models.solver.kernels import compiled
+from epicycle.jit import compiled
 
 FloatArray = NDArray[np.float64]
 

@@ -10,6 +10,7 @@ Stable entry points (ARCHITECTURE.md "Python API")::
 
 from __future__ import annotations
 
+from epicycle.kinematics import shaft_profile
 from epicycle.pipeline.envelope import envelope_spectrum, fast_kurtogram
 from epicycle.pipeline.indicator_table import indicators
 from epicycle.pipeline.resample import order_track
@@ -20,7 +21,7 @@ from epicycle.pipeline.spectra import (
     order_spectrum,
     stft_map,
 )
-from epicycle.pipeline.speed.tacho import shaft_profile, speed_profile
+from epicycle.pipeline.speed.tacho import speed_profile
 from epicycle.pipeline.streaming import IndicatorStream, StreamSettings
 from epicycle.pipeline.tsa.averages import carrier_tsa, planet_averages, separate, sun_average
 from epicycle.pipeline.vold_kalman import vold_kalman

@@ -257,6 +257,30 @@ MIN_PASS_MODULATION = 0.05
 PASS_PHASE_TOLERANCE_DEG = 15.0
 
 
+def separation_angle_deg(phase: tsa.PlanetPassPhase, config_angle_deg: float | None) -> float:
+    """The sensor angle the planet separation uses, degrees (see :func:`_sensor_angle`).
+
+    The configured angle when there is one; else where the mesh-band envelope of the carrier
+    TSA peaks (``phase.envelope_angle_deg``), else the sideband estimate of the pass phase.
+
+    Parameters
+    ----------
+    phase : PlanetPassPhase
+        The planet-pass phase of a carrier TSA (:func:`epicycle.pipeline.tsa.planet_pass_phase`).
+    config_angle_deg : float, optional
+        ``[[sensors]] angle_deg`` of the channel, ``None`` when not configured.
+
+    Returns
+    -------
+    float
+        Sensor angle, degrees (carrier frame at the first tacho pulse).
+    """
+    if config_angle_deg is not None:
+        return float(config_angle_deg)
+    env = phase.envelope_angle_deg
+    return phase.sensor_angle_deg if env is None else env
+
+
 def _sensor_angle(
     phase: tsa.PlanetPassPhase, ctx: PlanetaryContext, state: IndicatorState
 ) -> float:
@@ -270,13 +294,11 @@ def _sensor_angle(
     pass from the sidebands) is reported next to it. Kept for later windows.
     """
     if state.sensor_angle_deg is None:
+        state.sensor_angle_deg = separation_angle_deg(phase, ctx.config_sensor_angle_deg)
         if ctx.config_sensor_angle_deg is not None:
-            state.sensor_angle_deg = float(ctx.config_sensor_angle_deg)
             state.sensor_angle_source = "config"
             _check_config_angle(phase, state.sensor_angle_deg, ctx.stage.n_planets)
         else:
-            env = phase.envelope_angle_deg
-            state.sensor_angle_deg = phase.sensor_angle_deg if env is None else env
             state.sensor_angle_source = "estimated"
             log.info(
                 "sensor angle estimated from the data: planet-pass %s %.1f°, mesh-band envelope "

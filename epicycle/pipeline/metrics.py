@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from epicycle.core import FloatArray
 from epicycle.errors import SignalError
+from epicycle.jit import compiled
 
 
 def _samples(x: ArrayLike, what: str = "signal") -> FloatArray:
@@ -435,19 +436,9 @@ def _moment_sums_py(x: FloatArray) -> tuple[float, float, float, float, float]:
     return mean, m2, m3, m4, max(max(h0, h1), max(h2, h3))
 
 
-_MOMENT_KERNEL: list[Callable[[FloatArray], tuple[float, ...]] | None] = []
-
-
 def _moment_kernel() -> Callable[[FloatArray], tuple[float, ...]] | None:
     """The compiled :func:`_moment_sums_py`, or ``None`` without numba (compiled once)."""
-    if not _MOMENT_KERNEL:
-        try:
-            import numba
-        except ImportError:
-            _MOMENT_KERNEL.append(None)
-        else:
-            _MOMENT_KERNEL.append(numba.njit(cache=True)(_moment_sums_py))
-    return _MOMENT_KERNEL[0]
+    return compiled(_moment_sums_py)
 
 
 # --------------------------------------------------------------------------- row-wise forms

@@ -40,8 +40,8 @@ from scipy.fft import next_fast_len
 
 from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
-from epicycle.kinematics import GearTrain
-from epicycle.pipeline.speed.tacho import shaft_profile
+from epicycle.jit import compiled
+from epicycle.kinematics import GearTrain, shaft_profile
 
 log = logging.getLogger(__name__)
 
@@ -434,23 +434,13 @@ def _mirror(k: int, last: int) -> int:
     return k
 
 
-_KERNELS: list[tuple[Callable[..., None], Callable[..., None]] | None] = []
-
-
 def _kernels() -> tuple[Callable[..., None], Callable[..., None]] | None:
     """Compiled (prefilter, evaluate) kernels, or ``None`` without numba (compiled once)."""
-    if not _KERNELS:
-        try:
-            import numba
-        except ImportError:
-            log.info("numba is not installed: spline interpolation runs in scipy.ndimage")
-            _KERNELS.append(None)
-        else:
-            jit = numba.njit(cache=True, fastmath=False)
-            global _mirror
-            _mirror = jit(_mirror)
-            _KERNELS.append((jit(_cubic_prefilter_py), jit(_cubic_eval_py)))
-    return _KERNELS[0]
+    prefilter = compiled(_cubic_prefilter_py, helpers=(_mirror,))
+    evaluate = compiled(_cubic_eval_py, helpers=(_mirror,))
+    if prefilter is None or evaluate is None:
+        return None
+    return prefilter, evaluate
 
 
 def fft_lowpass(

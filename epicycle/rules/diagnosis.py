@@ -12,7 +12,6 @@ count as gear faults or raise the verdict.
 
 from __future__ import annotations
 
-import importlib
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -25,9 +24,10 @@ from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
-from epicycle.errors import ConfigError, EpicycleError
+from epicycle.errors import ConfigError
 from epicycle.rules import decide
 from epicycle.rules.baseline import ALL, Baseline, _column
+from epicycle.rules.extract import extract_indicators as extract_indicators
 from epicycle.rules.fusion import max_score, sidak_limit
 from epicycle.rules.identify import Evidence, identify
 from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
@@ -106,32 +106,6 @@ class Diagnosis:
             "findings": [f.to_json_dict() for f in self.findings] + sensor,
             "indicators": {k: _json_float(v) for k, v in self.indicators.items()},
         }
-
-
-# --------------------------------------------------------------------------- indicators
-
-
-def extract_indicators(
-    rec: Recording, cfg: GearboxConfig, baseline: Baseline | None = None
-) -> pd.DataFrame:
-    """The indicator table the baseline was built with (generic descriptors or the pipeline)."""
-    ex = dict(baseline.extractor) if baseline is not None else {}
-    kind = ex.get("kind") or ("generic" if cfg.generic else "pipeline")
-    if kind == "generic":
-        from epicycle.rules.generic_features import GenericSettings, generic_indicators
-
-        settings = GenericSettings(**ex.get("settings", {}))
-        return generic_indicators(
-            rec, cfg, settings=settings, reference=ex.get("reference_spectra")
-        )
-    try:
-        module = importlib.import_module("epicycle.pipeline.indicator_table")
-    except ImportError as err:
-        raise EpicycleError(
-            "epicycle.pipeline.indicator_table is not available in this installation"
-        ) from err
-    table: pd.DataFrame = module.indicators(rec, cfg, window_revs=ex.get("window_revs"))
-    return table
 
 
 # --------------------------------------------------------------------------- judging

@@ -30,7 +30,6 @@ tested without the LPM and can drive any other model.
 from __future__ import annotations
 
 import functools
-import importlib
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
@@ -216,7 +215,8 @@ def study_defects(fault: str) -> tuple[Any, ...]:
     ConfigError
         For a fault name without physical defects.
     """
-    table = importlib.import_module("epicycle.models.nonlinear.model").FAULTS
+    from epicycle.models.nonlinear.model import FAULTS as table
+
     if fault not in table:
         raise ConfigError("fault", f"no study defect for {fault!r}; use {sorted(table)}")
     return tuple(table[fault])
@@ -270,14 +270,17 @@ class DefectModel:
             return cls("default", f"LPM default stiffness drops ({why})")
         if geo is None:
             raise ConfigError("gearbox.geometry", "physical defect sizes need the tooth geometry")
-        params = importlib.import_module("epicycle.models.lpm.params").model_params(cfg)
-        force = importlib.import_module("epicycle.models.lpm.assembly").mesh_force_per_nm(params)
+        from epicycle.models.lpm.assembly import mesh_force_per_nm
+        from epicycle.models.lpm.params import model_params
+
+        force = mesh_force_per_nm(model_params(cfg))
         reason = "study defect sizes through the tooth-stiffness model ([gearbox.geometry])"
         return cls("physical", reason, geo.face_width_m, float(force))
 
     def equivalent(self, cfg: GearboxConfig, defect: Any, load_nm: float, planet: int = 1) -> Any:
         """``EquivalentDrop`` of a physical defect at ``load_nm`` (``planet``: 1-based)."""
-        eq = importlib.import_module("epicycle.models.lpm.physical_defects").equivalent_drop
+        from epicycle.models.lpm.physical_defects import equivalent_drop as eq
+
         load_n = max(abs(load_nm) * self.force_per_nm, 1.0)
         return eq(defect, cfg, load_n=load_n, planet=planet - 1)
 
@@ -323,7 +326,8 @@ class DefectModel:
         self, cfg: GearboxConfig, fault: str, sev: float, loads: tuple[float, float]
     ) -> list[DefectDoc]:
         if self.kind == "default":
-            defects_for = importlib.import_module("epicycle.models.lpm.defects").defects_for
+            from epicycle.models.lpm.defects import defects_for
+
             return [
                 DefectDoc(
                     fault=fault,
@@ -360,14 +364,17 @@ class DefectModel:
 
 
 def _default_simulator() -> Simulator:
-    # looked up at run time: the LPM is optional for everything else in this module
-    fn: Simulator = getattr(importlib.import_module("epicycle.models"), "simulate")  # noqa: B009
+    # imported at run time: the LPM is not needed by the rest of this module
+    from epicycle.models import simulate
+
+    fn: Simulator = simulate
     return fn
 
 
 def _default_extractor(window_revs: int | None) -> Extractor:
-    module = importlib.import_module("epicycle.pipeline.indicator_table")
-    fn: Extractor = functools.partial(module.indicators, window_revs=window_revs)
+    from epicycle.pipeline.indicator_table import indicators
+
+    fn: Extractor = functools.partial(indicators, window_revs=window_revs)
     return fn
 
 

@@ -13,13 +13,16 @@ Checks per accelerometer channel (ISO 13374-2 data-quality step; the usual HUMS
 * ``gaps`` — declared lost data (``Channel.gaps``) above ``max_gap_fraction``.
 
 For the tacho channel: ``tacho_dropout`` (a pulse interval far longer than its neighbours)
-and ``implausible_speed`` (mean speed outside the ``[operating]`` envelope).
+and ``implausible_speed`` (mean speed outside the ``[operating]`` envelope). The pulses are the
+pipeline's own (:func:`epicycle.pipeline.speed.detect_edges` with the configured edge, cleaned by
+:func:`~epicycle.pipeline.speed.clean_pulses`), so the index gap of a missing-tooth wheel
+(``[tacho] missing_pulses``) counts as the pulse periods it spans, not as a dropout.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +30,9 @@ from scipy import ndimage
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording
+
+if TYPE_CHECKING:
+    from epicycle.pipeline.speed.tacho import PulseTrain
 
 
 @dataclass(frozen=True)
@@ -155,20 +161,78 @@ def check_gaps(ch: Channel, lim: SensorLimits) -> SensorFinding | None:
     )
 
 
-def pulse_times(ch: Channel) -> NDArray[np.float64]:
-    """Rising mid-level crossings of a tacho pulse train, seconds."""
-    x = _valid(ch)
-    if x.size < 3:
-        return np.zeros(0)
-    mid = 0.5 * (float(x.max()) + float(x.min()))
-    above = ch.samples >= mid
-    idx = np.flatnonzero(~above[:-1] & above[1:]) + 1
-    return ch.t0_s + idx / ch.fs_hz
+def dropout_ratio(edges_s: NDArray[np.float64], pulses_per_rev: int, missing_pulses: int) -> float:
+    """Longest pulse interval over the median of its neighbours (1 for a clean pulse train).
+
+    The interval that spans the index gap of a missing-tooth wheel is divided by the
+    ``missing_pulses + 1`` pulse periods it covers, and spurious extra pulses are merged first
+    (:func:`epicycle.pipeline.speed.clean_pulses`), so only pulses the wheel should have given
+    raise the ratio.
+
+    Parameters
+    ----------
+    edges_s : ndarray
+        Edge times, s (at least 3).
+    pulses_per_rev : int
+        Angular divisions per revolution, missing teeth included.
+    missing_pulses : int
+        Teeth removed at the wheel's index position (0: tape or plain keyphasor).
+
+    Returns
+    -------
+    float
+        The largest interval ratio.
+    """
+    # the pipeline loads on first use, so `import epicycle.rules` stays light
+    from epicycle.pipeline.speed.tacho import clean_pulses
+
+    train = clean_pulses(edges_s, pulses_per_rev, missing_pulses=missing_pulses)
+    dt = np.diff(train.times_s)
+    dt = np.where(_index_gaps(train), dt / (missing_pulses + 1), dt)
+    local = ndimage.median_filter(dt, size=9, mode="nearest")
+    return float(np.max(dt / local))
+
+
+def _index_gaps(train: PulseTrain) -> NDArray[np.bool_]:
+    """Intervals that are the wheel's index gap: flagged so, and once per revolution.
+
+    A run of lost pulses as long as the index gap gets the same flag from the interval alone;
+    the index gap sits at one angular position, so flagged intervals at any other position of
+    the revolution are lost pulses.
+    """
+    from epicycle.pipeline.speed.tacho import FLAG_INDEX_GAP
+
+    flagged = (train.flags[1:] & FLAG_INDEX_GAP) != 0
+    if not flagged.any():
+        return flagged
+    phase = train.step_index[1:] % train.pulses_per_rev
+    index_phase = np.bincount(phase[flagged]).argmax()
+    return flagged & (phase == index_phase)
 
 
 def check_tacho(ch: Channel, cfg: GearboxConfig, lim: SensorLimits) -> list[SensorFinding]:
-    """Tacho dropout and implausible speed."""
-    t = pulse_times(ch)
+    """Tacho dropout and implausible speed.
+
+    Parameters
+    ----------
+    ch : Channel
+        The tacho pulse channel.
+    cfg : GearboxConfig
+        The configuration (``[tacho]`` edge, pulses per revolution and missing teeth;
+        ``[operating]`` speed envelope).
+    lim : SensorLimits
+        Limits of the checks.
+
+    Returns
+    -------
+    list of SensorFinding
+        Empty when the tacho is healthy.
+    """
+    tacho = cfg.tacho
+    edge = tacho.edge if tacho is not None else "rising"
+    from epicycle.pipeline.speed.tacho import detect_edges
+
+    t = detect_edges(ch.samples, ch.fs_hz, edge=edge, t0_s=ch.t0_s)
     if t.size < 3:
         return [
             SensorFinding(
@@ -180,9 +244,8 @@ def check_tacho(ch: Channel, cfg: GearboxConfig, lim: SensorLimits) -> list[Sens
                 f"{ch.name}: only {t.size} tacho pulses",
             )
         ]
-    dt = np.diff(t)
-    local = ndimage.median_filter(dt, size=9, mode="nearest")
-    ratio = float(np.max(dt / local))
+    ppr = tacho.pulses_per_rev if tacho is not None else 1
+    ratio = dropout_ratio(t, ppr, tacho.missing_pulses if tacho is not None else 0)
     out = []
     if ratio > lim.tacho_dropout_ratio:
         out.append(

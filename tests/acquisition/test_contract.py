@@ -7,7 +7,6 @@ stream exists — ``read(path)`` equals the concatenation of the ``replay://`` b
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -65,8 +64,6 @@ def test_round_trip(fmt: WritableFormat, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("fmt", WRITABLE, ids=lambda f: f.suffix)
 def test_read_equals_replayed_blocks(fmt: WritableFormat, tmp_path: Path) -> None:
-    if importlib.util.find_spec("epicycle.acquisition.streams") is None:
-        pytest.skip("epicycle.acquisition.streams (replay://) is not available yet")
     _, path = _written(fmt, tmp_path)
     whole = read(path)
     with open_stream(f"replay://{path}?rate=0&block=97") as source:
@@ -81,15 +78,10 @@ def test_read_equals_replayed_blocks(fmt: WritableFormat, tmp_path: Path) -> Non
 
 @pytest.fixture(scope="module")
 def simulated(bench_config: GearboxConfig) -> Recording:
-    """A short LPM simulation of the study's bench (skips until the model is available)."""
-    models = pytest.importorskip("epicycle.models")
-    simulate = getattr(models, "simulate", None)
-    if simulate is None:
-        pytest.skip("epicycle.models.simulate is not available yet")
-    try:
-        rec: Recording = simulate(bench_config, duration_s=0.1, fs_hz=20480.0, seed=3)
-    except Exception as err:  # another team's work in progress: not this suite's subject
-        pytest.skip(f"epicycle.models.simulate failed: {type(err).__name__}: {err}")
+    """A short LPM simulation of the study's bench."""
+    from epicycle.models import simulate
+
+    rec: Recording = simulate(bench_config, duration_s=0.1, fs_hz=20480.0, seed=3)
     return rec
 
 

@@ -74,17 +74,12 @@ def test_orders_on_sun_shaft(minimal_config: GearboxConfig) -> None:
 
 
 def test_orders_cli_end_to_end(tmp_path: Path, minimal_config: GearboxConfig) -> None:
-    acquisition = pytest.importorskip("epicycle.acquisition")
-    if not hasattr(acquisition, "write") or not hasattr(acquisition, "read"):
-        pytest.skip("epicycle.acquisition has no read/write yet")
+    from epicycle import acquisition
     from epicycle.apps import cli
 
     path = tmp_path / "run.csv"
-    try:
-        acquisition.write(_bench_recording(3.0), path)
-        acquisition.read(path, config=minimal_config)
-    except Exception as err:  # the colleague's CSV adapter may not be ready
-        pytest.skip(f"CSV round trip unavailable: {err}")
+    acquisition.write(_bench_recording(3.0), path)
+    acquisition.read(path, config=minimal_config)
     config = Path(__file__).resolve().parents[2] / "configs" / "minimal.toml"
     png = tmp_path / "orders.png"
     parser = cli.build_parser()

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from epicycle.apps import report
+from epicycle.config import GearboxConfig
 
 DIAG = {
     "recording": "runs/spall <1>.uff",
@@ -96,3 +97,31 @@ def test_fault_marks_for_the_bench(bench_config: object) -> None:
     assert marks["GMF harmonics"] == pytest.approx([65.0, 130.0, 195.0])
     assert marks["dominant ring-sensor lines"] == pytest.approx([66.0, 129.0, 195.0])
     assert min(abs(o - (66.0 + 12.1875)) for o in marks["sun fault sidebands"]) < 1e-9
+
+
+def test_report_separates_at_the_angle_the_diagnosis_judged(bench_config: GearboxConfig) -> None:
+    """The averages figure uses the indicator table's sensor angle, not a rule of its own."""
+    from epicycle.apps import report_figures
+    from epicycle.kinematics import GearTrain
+    from epicycle.models import simulate
+    from epicycle.pipeline import indicators, order_track, speed_profile
+    from epicycle.pipeline.tsa import averages as tsa
+
+    sensor = bench_config.sensors[0].model_copy(update={"angle_deg": None})
+    cfg = bench_config.model_copy(update={"sensors": (sensor,)})
+    rec = simulate(cfg, duration_s=2.0, fs_hz=10240.0, seed=5)
+    judged = float(indicators(rec, cfg)["sensor_angle_deg"].iloc[0])
+    assert (
+        report_figures.diagnosis_angle_deg({"indicators": {"sensor_angle_deg": judged}}) == judged
+    )
+    assert report_figures.diagnosis_angle_deg({"indicators": {}}) is None
+    prof = speed_profile(rec, cfg)
+    out = report_figures._averages(rec, cfg, sensor.channel, prof, judged)
+    train = GearTrain.from_config(cfg)
+    m = tsa.mesh_per_carrier_rev(train.stage)
+    sig = order_track(rec, prof, channel=sensor.channel, shaft="carrier", samples_per_rev=16 * m,
+                      max_order=6.0 * m, train=train)  # fmt: skip
+    planets, _ = tsa.separate(sig, train.stage, judged)
+    np.testing.assert_array_equal(out["planet 1"], planets[0].samples)
+    moved, _ = tsa.separate(sig, train.stage, judged + 40.0)
+    assert not np.allclose(out["planet 1"], moved[0].samples)

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import json
 from pathlib import Path
 
@@ -43,11 +41,8 @@ def test_modal_table(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_simulate_writes_a_recording(tmp_path: Path) -> None:
-    if importlib.util.find_spec("epicycle.acquisition") is None:
-        pytest.skip("epicycle.acquisition is not available")
-    acquisition = importlib.import_module("epicycle.acquisition")
-    if not hasattr(acquisition, "write") or not hasattr(acquisition, "read"):
-        pytest.skip("epicycle.acquisition.write/read not available yet")
+    from epicycle import acquisition
+
     out = tmp_path / "sim.csv"
     args = _parse(
         simulate_cmd,
@@ -55,11 +50,7 @@ def test_simulate_writes_a_recording(tmp_path: Path) -> None:
          "--rpm-from", "100", "--rpm-to", "600", "--duration", "0.2", "--fs", "5120",
          "--single-set", "--dof", "planar", "--out", str(out)],
     )  # fmt: skip
-    try:
-        code = args.func(args)
-    except (ImportError, NotImplementedError) as err:
-        pytest.skip(f"acquisition writer unavailable: {err}")
-    assert code == 0
+    assert args.func(args) == 0
     rec = acquisition.read(out)
     assert {"acc_ring", "tacho", "torque"} <= set(rec.channel_names)
     assert rec["acc_ring"].n_samples == 1024

@@ -9,6 +9,7 @@ import pytest
 
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline import evidence as ev
+from epicycle.pipeline import spectra
 from epicycle.pipeline.tsa import averages as tsa
 from tests.pipeline.tsa import BENCH_STAGE, Defects, ring_sensor_signal
 
@@ -132,8 +133,6 @@ def test_sideband_lines_follow_the_summation_rule() -> None:
     ],
 )
 def test_spectral_evidence(defects: Defects, keys: tuple[str, str]) -> None:
-    spectra = pytest.importorskip("epicycle.pipeline.spectra")
-    assert spectra is not None
     sig, carrier, _, _ = _separated(defects, noise=0.3, n_revs=48)
     faulty = ev.spectral_evidence_db(sig, carrier, BENCH_STAGE)
     sig0, carrier0, _, _ = _separated(Defects(), noise=0.3, n_revs=48)
@@ -162,7 +161,6 @@ def test_line_levels_against_slow_loop() -> None:
 
 
 def test_order_amplitudes_match_the_spectra_module() -> None:
-    spectra = pytest.importorskip("epicycle.pipeline.spectra")
     sig = ring_sensor_signal(n_revs=8, noise=0.3)
     o, a = ev._order_amplitudes(sig.samples, sig.n_revs, 200.0)
     ref = spectra.order_spectrum(sig, window="hann", max_order=200.0)

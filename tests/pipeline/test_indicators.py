@@ -12,12 +12,8 @@ from epicycle.config import GearboxConfig, config_from_dict
 from epicycle.core import Channel, Recording
 from epicycle.errors import SignalError
 from epicycle.pipeline import metrics as mt
-from tests.pipeline.tsa import Defects, synthetic_recording
-
-pytest.importorskip("epicycle.pipeline.resample")
-pytest.importorskip("epicycle.pipeline.speed.tacho")
-
 from epicycle.pipeline.indicator_table import indicators
+from tests.pipeline.tsa import Defects, synthetic_recording
 
 OPERATING = ["rpm_mean", "rpm_min", "rpm_max", "regime", "speed_quality", "t_start_s", "t_end_s"]
 
@@ -229,8 +225,9 @@ def test_misconfigured_sensor_angle_is_reported(bench_config: GearboxConfig, cap
 )
 def test_lpm_simulations(bench_config: GearboxConfig, fault: str, component: str | None) -> None:
     """The colleagues' LPM bench model as an independent source of faulty recordings."""
-    models = pytest.importorskip("epicycle.models")
-    rec = models.simulate(bench_config, fault=fault, duration_s=5.0, seed=3, speed_rpm=1500)
+    from epicycle.models import simulate
+
+    rec = simulate(bench_config, fault=fault, duration_s=5.0, seed=3, speed_rpm=1500)
     data = bench_config.model_dump()
     data["sensors"][0]["angle_deg"] = None  # pass phase from the data (see the report)
     row = indicators(rec, config_from_dict(data)).iloc[0]

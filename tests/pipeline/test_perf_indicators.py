@@ -35,9 +35,6 @@ from epicycle.pipeline.tsa.residual import (
 from epicycle.pipeline.tsa.windows import planet_hunting_revs
 from tests.pipeline.tsa import Defects, synthetic_recording
 
-pytest.importorskip("epicycle.pipeline.resample")
-pytest.importorskip("epicycle.pipeline.speed.tacho")
-
 # the package attribute ``epicycle.pipeline.indicators`` is the function
 ind = importlib.import_module("epicycle.pipeline.indicator_table")
 

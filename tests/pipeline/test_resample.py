@@ -141,7 +141,7 @@ def test_spline_kernels_match_scipy_ndimage(monkeypatch: pytest.MonkeyPatch) -> 
     pos = np.sort(rng.uniform(0, y.size - 1, 5000))
     pos[[0, -1]] = [0.0, y.size - 1.0]
     fast = resample.spline_interpolate(y, pos)
-    monkeypatch.setattr(resample, "_KERNELS", [None])
+    monkeypatch.setattr(resample, "_kernels", lambda: None)
     np.testing.assert_allclose(resample.spline_interpolate(y, pos), fast, atol=1e-12)
     # interpolating spline: exact at the samples
     np.testing.assert_allclose(fast[[0, -1]], y[[0, -1]], atol=1e-12)

@@ -10,11 +10,6 @@ import pytest
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording, concatenate
 from epicycle.errors import SignalError
-from tests.pipeline.tsa import Defects, synthetic_recording
-
-pytest.importorskip("epicycle.pipeline.resample")
-pytest.importorskip("epicycle.pipeline.speed.tacho")
-
 from epicycle.pipeline.indicator_table import indicators
 from epicycle.pipeline.streaming import (
     ChannelBuffer,
@@ -23,6 +18,7 @@ from epicycle.pipeline.streaming import (
     StreamState,
     split_blocks,
 )
+from tests.pipeline.tsa import Defects, synthetic_recording
 
 SETTINGS = StreamSettings(window_revs=8, segment_s=3.0, margin_s=0.75)
 

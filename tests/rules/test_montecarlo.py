@@ -17,6 +17,7 @@ from scipy import signal
 from epicycle.config import GearboxConfig, config_from_dict
 from epicycle.core import Channel, Recording
 from epicycle.kinematics import GearTrain
+from epicycle.pipeline.speed import detect_edges
 from epicycle.rules.baseline import baseline_from_dict
 from epicycle.rules.evaluate import evaluate
 from epicycle.rules.montecarlo import (
@@ -27,7 +28,6 @@ from epicycle.rules.montecarlo import (
     run_cases,
     scattered_config,
 )
-from epicycle.rules.sensor_health import pulse_times
 
 FS = 4096.0
 FAULT_EVENT = {"sun-crack": "sun", "planet-spall": "planet", "ring-spall": "ring"}
@@ -97,7 +97,8 @@ def fake_simulate(
 
 def fake_extract(rec: Recording, cfg: GearboxConfig) -> pd.DataFrame:
     x, fs = rec["acc_ring"].samples, rec["acc_ring"].fs_hz
-    pulses = pulse_times(rec["tacho"])
+    tacho = rec["tacho"]
+    pulses = detect_edges(tacho.samples, tacho.fs_hz, t0_s=tacho.t0_s)
     rpm = 60.0 / float(np.median(np.diff(pulses)))
     kin = GearTrain.from_config(cfg).frequencies(rpm)
     rows = []
@@ -232,10 +233,6 @@ def test_evaluate_on_fresh_cases(cfg: GearboxConfig, mc_baseline) -> None:  # ty
 
 @pytest.mark.slow
 def test_real_lpm_and_pipeline(bench_config: GearboxConfig) -> None:
-    models = pytest.importorskip("epicycle.models")
-    pytest.importorskip("epicycle.pipeline.indicator_table")
-    if not hasattr(models, "simulate"):
-        pytest.skip("epicycle.models.simulate is not available yet")
     st = MonteCarloSettings(
         runs=4,
         faulty_runs=1,

@@ -7,10 +7,12 @@ import pytest
 
 from epicycle.config import GearboxConfig, config_from_dict
 from epicycle.core import Channel, Recording
+from epicycle.pipeline.speed import detect_edges
 from epicycle.rules.sensor_health import (
     SensorLimits,
     blocked_sensors,
     check_recording,
+    dropout_ratio,
     spike_count,
 )
 
@@ -127,6 +129,45 @@ def test_tacho_dropout_and_speed() -> None:
     fast = Recording([acc, _tacho(3000.0 * 16 / 81, drop=False)])
     found = [f for f in check_recording(fast, cfg) if f.check == "implausible_speed"]
     assert found[0].value == pytest.approx(3000.0, rel=0.01)
+
+
+def _wheel(rpm_carrier: float, missing_teeth: int, lost_at_s: float | None = None) -> Channel:
+    """A 10-division wheel with ``missing_teeth`` teeth removed at its index (a 10−2 wheel)."""
+    n = int(FS * 2)
+    rev = np.arange(n) / FS * rpm_carrier / 60.0
+    division = np.floor(rev * 10).astype(int) % 10
+    x = (((rev * 10) % 1.0 < 0.5) & (division >= missing_teeth)).astype(float) * 5.0
+    if lost_at_s is not None:
+        k = int(FS * lost_at_s)
+        x[k : k + int(FS * 60 / rpm_carrier / 10 * 2)] = 0.0
+    return Channel("tacho", x, FS, "tacho", "V")
+
+
+def test_healthy_missing_tooth_wheel_is_not_a_dropout() -> None:
+    """The index gap spans 3 pulse periods: 3× its neighbours, above the 2.5 dropout ratio,
+    so a check on raw intervals (the former separate pulse detector) called it a dropout."""
+    doc = _cfg(tacho=True).model_dump()
+    doc["tacho"]["missing_pulses"] = 2
+    cfg = config_from_dict(doc)
+    acc = Channel("acc", _gear_like(), FS, "acceleration")
+    rpm = 1000.0 * 16 / 81
+    healthy = _wheel(rpm, missing_teeth=2)
+    raw = np.diff(detect_edges(healthy.samples, FS))
+    assert np.max(raw) / np.median(raw) == pytest.approx(3.0, rel=0.02)
+    assert _checks(Recording([acc, healthy]), cfg) == set()
+    assert dropout_ratio(detect_edges(healthy.samples, FS), 10, 2) == pytest.approx(1.0, abs=0.02)
+    lost = _wheel(rpm, missing_teeth=2, lost_at_s=1.03)  # two real pulses lost mid-revolution
+    assert "tacho_dropout" in _checks(Recording([acc, lost]), cfg)
+
+
+def test_falling_edge_tacho_is_read_on_its_configured_edge() -> None:
+    doc = _cfg(tacho=True).model_dump()
+    doc["tacho"]["edge"] = "falling"
+    cfg = config_from_dict(doc)
+    acc = Channel("acc", _gear_like(), FS, "acceleration")
+    inverted = _tacho(1000.0 * 16 / 81, drop=True)
+    inverted = inverted.with_samples(5.0 - inverted.samples)
+    assert "tacho_dropout" in _checks(Recording([acc, inverted]), cfg)
 
 
 def test_missing_channel_blocks() -> None:

@@ -31,13 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from epicycle.core import STANDARD_GRAVITY_M_PER_S2
 from epicycle.models.lpm.params import BodyParams, ModelParams, SetParams, ShaftParams
 
 FloatArray = NDArray[np.float64]
 SLOTS = ("x", "y", "z", "rx", "ry", "u")
 _X, _Y, _Z, _RX, _RY, _U = range(6)
 CENTRAL = ("sun", "ring", "carrier")
-GRAVITY_M_PER_S2 = 9.80665
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,7 @@ def _gravity(b: _Builder) -> tuple[FloatArray, FloatArray]:
     n = len(b.names)
     g_sin, g_cos = np.zeros(n), np.zeros(n)
     for (i, body), j in b.base.items():
-        w = b.mass[j + _X] * GRAVITY_M_PER_S2
+        w = b.mass[j + _X] * STANDARD_GRAVITY_M_PER_S2
         psi = 0.0
         if body.startswith("planet"):
             psi = b.params.sets[i].planet_angles_rad[int(body[6:]) - 1]

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig
-from epicycle.core import Channel, SensorInfo
+from epicycle.core import Channel, SensorInfo, sensitivity_v_per_m_s2
 from epicycle.errors import ConfigError
 from epicycle.models.lpm.assembly import (
     MeshInfo,
@@ -73,7 +73,7 @@ def sensor_channels(
         )  # fmt: skip
         sens = None
         if sensor.sensitivity_mv_per_g is not None:
-            sens = sensor.sensitivity_mv_per_g * 1e-3 / 9.80665
+            sens = sensitivity_v_per_m_s2(sensor.sensitivity_mv_per_g)
         info = SensorInfo(sensor.location, sensor.direction, sensor.angle_deg, sens)
         samples = add_noise(acc, noise_snr_db, rng)
         out.append(Channel(sensor.channel, samples, fs, "acceleration", "m/s^2", sensor=info))

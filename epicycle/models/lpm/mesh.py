@@ -36,9 +36,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from epicycle.config import GearboxConfig
 from epicycle.errors import ModelError
+from epicycle.jit import compiled
 from epicycle.models.lpm.assembly import MeshInfo
 from epicycle.models.lpm.params import ModelParams, SetParams
-from epicycle.models.solver.kernels import compiled
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -415,7 +415,7 @@ def square_wave_grid(
     column scales ``columns`` = (mesh of column, scale). ``None`` (use the numpy path) without
     numba or when a law is not exactly the square wave (Fourier series, plug-in laws).
     """
-    kern = compiled(_square_wave_rows, (_box_mean, _grid_step, _defect_factor))
+    kern = compiled(_square_wave_rows, helpers=(_box_mean, _grid_step, _defect_factor))
     if kern is None or any(type(law) is not SquareWaveStiffness for law in laws):
         return None
     loads, level, frac = interpolation

@@ -15,8 +15,8 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
+from epicycle.core import STANDARD_GRAVITY_M_PER_S2
 from epicycle.models.lpm.assembly import (
-    GRAVITY_M_PER_S2,
     MeshInfo,
     mesh_force_per_nm,
 )
@@ -90,7 +90,7 @@ def carrier_gravity_factor(model: Model, motion: Motion) -> FloatArray:
     the mesh load, so it is strongest at light load (the study's 100 N·m case).
     """
     s = model.params.sets[model.params.sensor_set]
-    weight = s.carrier.mass_kg * GRAVITY_M_PER_S2
+    weight = s.carrier.mass_kg * STANDARD_GRAVITY_M_PER_S2
     load = motion.load_nm
     if load.size and float(np.ptp(load)) == 0.0:  # constant load: ε_g is one number
         force = max(float(load[0]) * mesh_force_per_nm(model.params), 1e-9)

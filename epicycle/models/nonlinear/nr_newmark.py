@@ -42,7 +42,6 @@ originals are kept for tests and fallbacks).
 from __future__ import annotations
 
 import functools
-import importlib
 import math
 from collections.abc import Callable
 from typing import Any
@@ -50,6 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from epicycle.jit import compiled
 from epicycle.models.tooth.hertz import FORCE_EXPONENT
 
 FloatArray = NDArray[np.float64]
@@ -58,22 +58,16 @@ FloatArray = NDArray[np.float64]
 def _jit(
     func: Callable[..., Any], *, inline: bool = False, fast: bool = False
 ) -> Callable[..., Any]:
-    """Compile with numba when installed; ``inline`` merges a helper into its callers.
+    """``func`` compiled (:func:`epicycle.jit.compiled`), or ``func`` itself without numba.
 
     Inlining (at numba IR level) matters here: a call to a separately compiled function that
     takes arrays costs reference counting and call overhead larger than the helper itself.
     ``fast`` allows reassociation and FMA contraction (vectorised dot products, ~6 % on the
     step kernel; results change at round-off level only).
     """
-    try:
-        numba = importlib.import_module("numba")
-    except ImportError:  # pragma: no cover - numba is an optional accelerator
-        return func
-    options: dict[str, Any] = {"cache": True, "inline": "always" if inline else "never"}
-    if fast:
-        options["fastmath"] = {"reassoc", "contract"}
-    compiled: Callable[..., Any] = numba.njit(**options)(func)
-    return compiled
+    flags = frozenset({"reassoc", "contract"}) if fast else False
+    kernel = compiled(func, inline=inline, fastmath=flags)
+    return func if kernel is None else kernel
 
 
 # --------------------------------------------------------------------------- kernel

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from epicycle.jit import compiled
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -404,7 +405,7 @@ def _eliminate(B: FloatArray, r: FloatArray, c: int, m: int) -> None:
 
 
 #: LLVM fast-math flags of the step kernels: reassociation only (no NaN/inf shortcuts).
-FAST = {"reassoc", "contract", "arcp"}
+FAST = frozenset({"reassoc", "contract", "arcp"})
 _KERNEL_HELPERS = (
     "_matvec",
     "_newmark_update",
@@ -423,48 +424,21 @@ _KERNEL_HELPERS = (
 
 
 def _compiled_kernels() -> dict[str, Callable[..., None]]:
-    try:
-        import numba
-    except ImportError:
-        log.info("numba is not installed: Newmark runs the numpy step loop (slower)")
-        return {}
-    # fastmath lets LLVM vectorise the reductions (reassociation only; no NaN/inf shortcuts)
-    jit = numba.njit(cache=True, fastmath=FAST)
-    # the helpers are rebound in the module so that the kernels call the compiled versions;
-    # inlined in numba's IR: a call per step with array arguments costs the modal kernel ≈ 25 %
-    inline = numba.njit(cache=True, fastmath=FAST, inline="always")
+    # the helpers are inlined in numba's IR: a call per step with array arguments costs the
+    # modal kernel ≈ 25 %; fastmath lets LLVM vectorise the reductions (reassociation only)
     module = globals()
-    for name in _KERNEL_HELPERS:
-        module[name] = inline(module[name])
-    return {"dense": jit(_woodbury_loops), "modal": jit(_woodbury_modal)}
+    helpers = tuple(module[name] for name in _KERNEL_HELPERS)
+    out = {}
+    for kind, fn in (("dense", _woodbury_loops), ("modal", _woodbury_modal)):
+        kern = compiled(fn, helpers=helpers, fastmath=FAST, inline_helpers=True)
+        if kern is None:
+            log.info("numba is not installed: Newmark runs the numpy step loop (slower)")
+            return {}
+        out[kind] = kern
+    return out
 
 
 _KERNELS: list[dict[str, Callable[..., None]]] = []
-_COMPILED: dict[Callable[..., None], Callable[..., None] | None] = {}
-
-
-def compiled(
-    fn: Callable[..., None], helpers: tuple[Callable[..., Any], ...] = ()
-) -> Callable[..., None] | None:
-    """``fn`` compiled by numba (``cache=True``, strict IEEE arithmetic), ``None`` without it.
-
-    For the element-wise loops of the other LPM modules (stiffness grid, sensor window): no
-    fastmath, so the results equal their numpy references to the last bit in most samples.
-    The ``helpers`` it calls are compiled first and rebound in its module.
-    """
-    if fn not in _COMPILED:
-        try:
-            import numba
-        except ImportError:
-            _COMPILED[fn] = None
-        else:
-            for helper in helpers:
-                if not isinstance(
-                    fn.__globals__[helper.__name__], numba.core.dispatcher.Dispatcher
-                ):
-                    fn.__globals__[helper.__name__] = numba.njit(cache=True)(helper)
-            _COMPILED[fn] = numba.njit(cache=True)(fn)
-    return _COMPILED[fn]
 
 
 def kernel(kind: str) -> Callable[..., None] | None:

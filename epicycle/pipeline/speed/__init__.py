@@ -8,6 +8,7 @@ The public names of :mod:`epicycle.pipeline.speed.tacho` are re-exported here, s
 
 from __future__ import annotations
 
+from epicycle.kinematics import shaft_profile
 from epicycle.pipeline.speed.tacho import (
     FLAG_EXTRA_REMOVED,
     FLAG_GOOD,
@@ -24,7 +25,6 @@ from epicycle.pipeline.speed.tacho import (
     detect_edges,
     profile_from_edges,
     profile_from_speed_channel,
-    shaft_profile,
     smooth_knots,
     speed_profile,
     speed_quality,

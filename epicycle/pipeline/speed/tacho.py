@@ -43,7 +43,8 @@ from scipy import ndimage
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
-from epicycle.kinematics import GearTrain
+from epicycle.jit import compiled
+from epicycle.kinematics import GearTrain, shaft_profile
 
 log = logging.getLogger(__name__)
 
@@ -188,18 +189,9 @@ def _edges_py(x: FloatArray, low: float, mid: float, high: float, out: FloatArra
     return count
 
 
-_EDGE_KERNEL: list[Callable[..., int] | None] = []
-
-
 def _edge_kernel() -> Callable[..., int] | None:
-    if not _EDGE_KERNEL:
-        try:
-            import numba
-        except ImportError:
-            _EDGE_KERNEL.append(None)
-        else:
-            _EDGE_KERNEL.append(numba.njit(cache=True)(_edges_py))
-    return _EDGE_KERNEL[0]
+    """The compiled :func:`_edges_py`, or ``None`` without numba."""
+    return compiled(_edges_py)
 
 
 def _schmitt_state(x: FloatArray, low: float, high: float) -> NDArray[np.bool_]:
@@ -542,44 +534,6 @@ def profile_from_speed_channel(channel: Channel, *, shaft: str) -> SpeedProfile:
     angle = np.concatenate(([0.0], np.cumsum(0.5 * (rev_per_s[1:] + rev_per_s[:-1]) * np.diff(t))))
     quality = float(ok.mean())
     return SpeedProfile(shaft=shaft, times_s=t, angle_rev=angle, source="tacho", quality=quality)
-
-
-def shaft_profile(profile: SpeedProfile, train: GearTrain, shaft: str) -> SpeedProfile:
-    """Speed profile of another shaft of the gearbox, through kinematics.
-
-    The angle is scaled by ``|GearTrain.ratio(shaft, profile.shaft)|`` (rigid-body
-    kinematics, Willis' equation); time knots, source, quality and flags are kept.
-
-    Parameters
-    ----------
-    profile : SpeedProfile
-        Measured profile of ``profile.shaft``.
-    train : GearTrain
-        The gearbox kinematics.
-    shaft : str
-        Target shaft (``"sun"``, ``"carrier"``, ``"planet"``, a parallel-stage shaft ...).
-
-    Raises
-    ------
-    SignalError
-        If the target shaft is held still (no angle to track) or unknown.
-    """
-    if shaft == profile.shaft:
-        return profile
-    try:
-        ratio = abs(train.ratio(shaft, profile.shaft))
-    except (KeyError, ValueError) as err:
-        raise SignalError(f"shaft_profile: {err}") from err
-    if ratio == 0.0:
-        raise SignalError(f"shaft_profile: shaft {shaft!r} is fixed; it has no angle to track")
-    return SpeedProfile(
-        shaft=shaft,
-        times_s=profile.times_s,
-        angle_rev=profile.angle_rev * ratio,
-        source=profile.source,
-        quality=profile.quality,
-        pulse_flags=profile.pulse_flags,
-    )
 
 
 def tacho_profile(rec: Recording, cfg: GearboxConfig) -> SpeedProfile | None:

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from epicycle.core import AngleSignal, FloatArray
 from epicycle.errors import SignalError
+from epicycle.jit import compiled
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline.tsa.averages import (
     RIGID_RING_ORDERS,
@@ -158,23 +159,9 @@ def _cell_substitute(low: FloatArray, b: FloatArray, y: FloatArray, x: FloatArra
         x[i] = v / low[i, i]
 
 
-_CELLS_KERNEL: list[Callable[..., None] | None] = []
-
-
 def _cells_kernel() -> Callable[..., None] | None:
     """The compiled :func:`_cells_solve_py`, or ``None`` without numba (compiled once)."""
-    if not _CELLS_KERNEL:
-        try:
-            import numba
-        except ImportError:
-            _CELLS_KERNEL.append(None)
-        else:
-            global _cell_cholesky, _cell_substitute
-            jit = numba.njit(cache=True)
-            _cell_cholesky = jit(_cell_cholesky)
-            _cell_substitute = jit(_cell_substitute)
-            _CELLS_KERNEL.append(jit(_cells_solve_py))
-    return _CELLS_KERNEL[0]
+    return compiled(_cells_solve_py, helpers=(_cell_cholesky, _cell_substitute))
 
 
 def _cholesky_solve_numpy(gram: FloatArray, rhs: FloatArray) -> FloatArray:

@@ -22,6 +22,7 @@ from epicycle.rules.baseline.schema import (
     _column,
     indicator_columns,
 )
+from epicycle.rules.extract import extract_indicators
 from epicycle.rules.fusion import hi_limit, shrunk_correlation
 from epicycle.rules.ruleset import (
     RuleSet,
@@ -185,8 +186,6 @@ def commission_recordings(
             pfa_alert=rules.pfa_alert if rules else 1e-2,
             pfa_alarm=rules.pfa_alarm if rules else 1e-3,
         )
-    from epicycle.rules.diagnosis import extract_indicators
-
     tables = [
         extract_indicators(r, cfg, prior).assign(recording=i) for i, r in enumerate(recordings)
     ]

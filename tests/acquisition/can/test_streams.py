@@ -109,7 +109,6 @@ def test_replay_keeps_the_recorded_pace(tmp_path: Path) -> None:
 
 
 def test_replay_of_non_can_file_goes_through_the_registry(tmp_path: Path) -> None:
-    pytest.importorskip("epicycle.acquisition.registry")
     rec = daq_recording(n_samples=3000, n_channels=2)
     path = tmp_path / "r.mcap"
     mcap_io.write(rec, path)

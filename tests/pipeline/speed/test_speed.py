@@ -8,7 +8,7 @@ import pytest
 from epicycle.config import GearboxConfig, config_from_dict
 from epicycle.core import Channel, Recording
 from epicycle.errors import SignalError
-from epicycle.kinematics import GearTrain
+from epicycle.kinematics import GearTrain, shaft_profile
 from epicycle.pipeline.speed.tacho import (
     FLAG_EXTRA_REMOVED,
     FLAG_INDEX_GAP,
@@ -17,7 +17,6 @@ from epicycle.pipeline.speed.tacho import (
     clean_pulses,
     detect_edges,
     profile_from_edges,
-    shaft_profile,
     speed_profile,
 )
 from tests.pipeline.speed import analog_tacho, recording, run_up, true_edges
@@ -220,5 +219,5 @@ def test_numpy_and_compiled_edge_paths_agree(monkeypatch: pytest.MonkeyPatch) ->
     t = np.arange(int(0.5 * FS)) / FS
     x = analog_tacho(angle(t), PPR, extra=[40])
     compiled = detect_edges(x, FS)
-    monkeypatch.setattr(speed, "_EDGE_KERNEL", [None])
+    monkeypatch.setattr(speed, "_edge_kernel", lambda: None)
     np.testing.assert_allclose(detect_edges(x, FS), compiled, atol=1e-12)

@@ -155,22 +155,19 @@ def test_viterbi_matches_brute_force() -> None:
 @pytest.mark.slow
 def test_simulated_runup_vibration_angle_matches_tacho(bench_config: GearboxConfig) -> None:
     """On the LPM's ring signal, the vibration-derived angle resolves the lines like the tacho."""
-    models = pytest.importorskip("epicycle.models")
+    from epicycle.models import simulate
     from epicycle.pipeline.resample import order_track
     from epicycle.pipeline.spectra import order_spectrum
 
-    try:
-        rec = models.simulate(
-            bench_config,
-            regime="run-up",
-            rpm_from=600,
-            rpm_to=1200,
-            duration_s=4.0,
-            fs_hz=20480.0,
-            seed=1,
-        )
-    except Exception as err:  # the simulator is another team's work in progress
-        pytest.skip(f"models.simulate unavailable: {err!r}"[:200])
+    rec = simulate(
+        bench_config,
+        regime="run-up",
+        rpm_from=600,
+        rpm_to=1200,
+        duration_s=4.0,
+        fs_hz=20480.0,
+        seed=1,
+    )
     tacho = speed_profile(rec, bench_config)
     vib = speed_profile(Recording([rec["acc_ring"]]), bench_config)
     assert tacho.source == "tacho"
@@ -350,19 +347,17 @@ def test_fixed_axis_gear_run_up(snr_db: float) -> None:
 def test_lpm_run_up_without_tacho(bench_config: GearboxConfig, snr_db: float, seed: int) -> None:
     """LPM run-up 300 → 1500 rpm (10 s), tacho dropped: speed within 1 % (95 % of 0.2 s
     windows after the first second, where the 300 rpm vibration is weakest)."""
-    models = pytest.importorskip("epicycle.models")
-    try:
-        rec = models.simulate(
-            bench_config,
-            regime="run-up",
-            rpm_from=300,
-            rpm_to=1500,
-            duration_s=10.0,
-            noise_snr_db=snr_db,
-            seed=seed,
-        )
-    except Exception as err:  # the simulator is another team's work in progress
-        pytest.skip(f"models.simulate unavailable: {err!r}"[:200])
+    from epicycle.models import simulate
+
+    rec = simulate(
+        bench_config,
+        regime="run-up",
+        rpm_from=300,
+        rpm_to=1500,
+        duration_s=10.0,
+        noise_snr_db=snr_db,
+        seed=seed,
+    )
     truth = speed_profile(rec, bench_config)
     prof = speed_profile(Recording([rec["acc_ring"]]), bench_config)
     assert truth.source == "tacho"
