@@ -18,6 +18,7 @@ directly, not ``multiprocessing``, so that it also works inside pool and Dask wo
 from __future__ import annotations
 
 import datetime as dt
+import faulthandler
 import json
 import logging
 import os
@@ -213,6 +214,7 @@ def _run_child(fd: int, func: Callable[[], Recording]) -> None:
     # what the C library or glibc writes to stderr on a crash is replaced by our message
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 2)
+    faulthandler.disable()  # its traceback dump would go to a stream of the parent's
     records = _Records()
     logging.getLogger().handlers[:] = [records]
     for lg in list(logging.root.manager.loggerDict.values()):
