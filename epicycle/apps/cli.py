@@ -24,6 +24,7 @@ SUBCOMMANDS = (
     "epicycle.apps.kinematics_cmd",
     "epicycle.apps.orders_cmd",
     "epicycle.apps.modal_cmd",
+    "epicycle.apps.calibrate_cmd",
     "epicycle.apps.simulate_cmd",
     "epicycle.apps.baseline_cmd",
     "epicycle.apps.evaluate_cmd",

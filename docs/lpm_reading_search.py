@@ -1,0 +1,129 @@
+"""Search the readings of the study's bench parameters against its Table 2.7 (SPEC §3).
+
+Run: ``PYTHONPATH=. python docs/lpm_reading_search.py [--top N]``; see docs/lpm_reading.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from dataclasses import replace
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from epicycle.config import load_config
+from epicycle.models.assembly import assemble
+from epicycle.models.modal import modes_of
+from epicycle.models.params import model_params
+
+TABLE_27 = [
+    (77, "R"), (154, "R"), (172, "R"), (197, "R"), (241, "R"), (291, "T"), (320, "T"),
+    (342, "R"), (384, "R"), (413, "R"), (436, "R"), (None, "R"), (531, "T"), (552, "R"),
+    (592, "R"), (618, "R"), (697, "T"), (720, "R"), (None, "R"), (815, "R"),
+]
+
+
+def type_matched_error(modes: list[tuple[float, str]]) -> tuple[float, float, int]:
+    """Mean relative error of the valued table modes paired by type (assignment), order
+    pairing error, and type agreements of order pairing."""
+    errs = []
+    for kind in ("R", "T"):
+        tab = [f for f, t in TABLE_27 if t == kind and f is not None]
+        mod = [f for f, t in modes if t == kind]
+        if len(mod) < len(tab):
+            return float("inf"), float("inf"), 0
+        cost = np.abs(np.subtract.outer(tab, mod)) / np.asarray(tab)[:, None]
+        r, c = linear_sum_assignment(cost)
+        errs += list(cost[r, c])
+    first = modes[: len(TABLE_27)]
+    if len(first) < len(TABLE_27):
+        return float(np.mean(errs)), float("inf"), 0
+    order = [abs(m[0] - f) / f for m, (f, _) in zip(first, TABLE_27) if f is not None]
+    agree = sum(m[1] == t for m, (_, t) in zip(first, TABLE_27))
+    return float(np.mean(errs)), float(np.mean(order)), agree
+
+
+def reading_params(base, rot, tilt, inertia, shaft_rot, ground, reaction_ring, twist):
+    """The bench parameters under one reading (module docstring of docs/lpm_reading.md)."""
+    sets = []
+    for s in base.sets:
+        bodies = {}
+        for name in ("sun", "ring", "carrier", "planet"):
+            b = getattr(s, name)
+            r2 = b.radius_m**2
+            k_rot = b.torsional_nm_per_rad
+            if name == "ring" and s.name == "reaction":
+                k_rot = {"rigid": 1e10, "restraint": 7.9e6}[reaction_ring]
+            rigid = name == "ring" and s.name == "reaction" and reaction_ring == "rigid"
+            k_rot_eff = k_rot * r2 if rot == "rho" and not rigid else k_rot
+            k_tilt_eff = b.tilting_nm_per_rad * (r2 if tilt == "rho" else 1.0)
+            i_polar, i_tilt = {
+                "polar": (b.inertia_kgm2, b.inertia_kgm2 / 2),
+                "diametral": (2 * b.inertia_kgm2, b.inertia_kgm2),
+                "polar_tiltI": (b.inertia_kgm2, b.inertia_kgm2),
+            }[inertia]
+            b = replace(
+                b,
+                torsional_nm_per_rad=k_rot_eff,
+                tilting_nm_per_rad=k_tilt_eff,
+                inertia_kgm2=i_polar,
+                tilting_inertia_kgm2=i_tilt,
+            )
+            if name != "planet" and not ground(s.name, name):
+                b = replace(b, bearing_n_per_m=0.0, axial_n_per_m=0.0, tilting_nm_per_rad=0.0)
+                if not (name == "ring"):
+                    b = replace(b, torsional_nm_per_rad=0.0)
+            bodies[name] = b
+        sets.append(replace(s, face_width_m=s.face_width_m if twist else 1e-9, **bodies))
+    shafts = []
+    for sh, body in ((base.sun_shaft, "sun"), (base.carrier_shaft, "carrier")):
+        r = getattr(base.sets[0], body).radius_m
+        k = sh.torsional_nm_per_rad * (r * r if shaft_rot == "rho" else 1.0)
+        shafts.append(replace(sh, torsional_nm_per_rad=k))
+    return replace(base, sets=tuple(sets), sun_shaft=shafts[0], carrier_shaft=shafts[1])
+
+
+GROUNDS = {
+    "all": lambda s, b: True,
+    "no_test_sun": lambda s, b: not (s == "test" and b == "sun"),
+    "no_suns": lambda s, b: b != "sun",
+    "no_test_sun_carrier": lambda s, b: not (s == "test" and b in ("sun", "carrier")),
+    "no_suns_carriers": lambda s, b: b not in ("sun", "carrier"),
+    "rings_only": lambda s, b: b == "ring",
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--config", default="configs/cantabria_b2b.toml")
+    ap.add_argument("--top", type=int, default=25)
+    args = ap.parse_args()
+    base = model_params(load_config(args.config))
+    rows = []
+    axes = (
+        ("angle", "rho"),
+        ("angle", "rho"),
+        ("polar", "diametral", "polar_tiltI"),
+        ("angle", "rho"),
+        tuple(GROUNDS),
+        ("rigid", "restraint"),
+        (True, False),
+    )
+    for rot, tilt, inertia, shaft_rot, ground, rring, twist in itertools.product(*axes):
+        p = reading_params(base, rot, tilt, inertia, shaft_rot, GROUNDS[ground], rring, twist)
+        modes = modes_of(assemble(p))
+        ml = [(m.frequency_hz, m.type) for m in modes.modes]
+        tm, om, agree = type_matched_error(ml)
+        below = sum(f < 815 * 1.001 for f, _ in ml)
+        rows.append((tm, om, agree, below, ml[0][0], modes.rigid_body_modes,
+                     (rot, tilt, inertia, shaft_rot, ground, rring, twist)))
+    rows.sort(key=lambda r: r[0])
+    print(f"{len(rows)} readings")
+    print("type-matched  order  agree  n<815  lowest  rigid  reading")
+    for tm, om, agree, below, low, rig, rd in rows[: args.top]:
+        print(f"{100*tm:10.2f}% {100*om:6.1f}% {agree:5d} {below:6d} {low:7.1f} {rig:5d}  {rd}")
+
+
+if __name__ == "__main__":
+    main()

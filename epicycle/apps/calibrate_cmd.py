@@ -1,0 +1,99 @@
+"""``epicycle calibrate``: fit uncertain LPM stiffnesses and damping to measured modes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from epicycle.config import load_config, read_toml
+from epicycle.errors import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``calibrate`` subcommand."""
+    p = sub.add_parser(
+        "calibrate", help="fit uncertain LPM parameters to identified or measured modes"
+    )
+    p.add_argument("--config", required=True, help="gearbox config (TOML) to calibrate")
+    p.add_argument(
+        "--targets", required=True, help="measured modes: CSV (frequency_hz[,damping_ratio][,type])"
+        " or the JSON of `epicycle identify`"
+    )
+    p.add_argument("--out", required=True, help="calibrated config to write (TOML)")
+    p.add_argument(
+        "--params", default=None, help="comma-separated parameter groups (default: by sensitivity)"
+    )
+    p.add_argument(
+        "--bounds", default=None, help="LOW,HIGH bounds of every scale (default 0.1,10)"
+    )
+    p.add_argument("--report", default=None, help="fit report JSON (default: OUT + .report.json)")
+    p.add_argument("--json", action="store_true", help="print the fit report as JSON")
+    p.set_defaults(func=run)
+
+
+def _bounds(text: str | None) -> tuple[float, float]:
+    from epicycle.models.calibration import DEFAULT_BOUNDS
+
+    if text is None:
+        return DEFAULT_BOUNDS
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError("--bounds", f"expected LOW,HIGH, got {text!r}") from None
+    return lo, hi
+
+
+def _provenance(config: str, targets: str, result_json: dict) -> str:  # type: ignore[type-arg]
+    scales = ", ".join(f"{g} ×{v['scale']:.4g}" for g, v in result_json["parameters"].items())
+    return (
+        f"# Calibrated by `epicycle calibrate` from {config} against {targets}:\n"
+        f"# scales {scales}; mean frequency error "
+        f"{100 * result_json['mean_frequency_error_before']:.2f} % -> "
+        f"{100 * result_json['mean_frequency_error_after']:.2f} % "
+        f"({len(result_json['modes'])} modes, pairing by {result_json['pairing']}).\n"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit, write the calibrated config and the report, print a summary."""
+    from epicycle.models.calibration import calibrate
+    from epicycle.models.modal_targets import read_targets
+    from epicycle.models.toml_edit import set_values
+
+    load_config(args.config)  # validate first: errors name the config file
+    raw = read_toml(args.config, "config")
+    targets = read_targets(args.targets)
+    params = None
+    if args.params:
+        params = tuple(p.strip() for p in args.params.split(",") if p.strip())
+    result = calibrate(raw, targets, params, bounds=_bounds(args.bounds))
+    report = result.to_json_dict()
+    text = Path(args.config).read_text(encoding="utf-8")
+    out_text = _provenance(args.config, args.targets, report) + set_values(
+        text, {**result.values, **result.damping_values}
+    )
+    out = Path(args.out)
+    out.write_text(out_text, encoding="utf-8")
+    load_config(out)  # the written config must load again
+    report_path = Path(args.report) if args.report else out.with_suffix(".report.json")
+    report_path.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"{result.status}  pairing: {result.pairing}  condition: {result.condition:.3g}")
+    lo, hi = result.bounds
+    for g, s in result.scales.items():
+        print(f"  {g:<14} ×{s:<10.4g} bounds [{lo:g}, {hi:g}]")
+    print(f"{'target Hz':>10} {'type':>4} {'before':>9} {'after':>9} {'err %':>7}")
+    for m in result.modes:
+        kind = m.type or "-"
+        print(
+            f"{m.target_hz:>10.2f} {kind:>4} {m.model_hz_before:>9.2f} {m.model_hz_after:>9.2f}"
+            f" {100 * m.error_after:>7.2f}"
+        )
+    print(
+        f"mean |error| {100 * result.mean_error_before:.2f} % -> "
+        f"{100 * result.mean_error_after:.2f} %; wrote {out} and {report_path}"
+    )
+    return 0

@@ -1,0 +1,478 @@
+"""Calibrate the LPM's uncertain stiffnesses and its damping to measured modes.
+
+Model updating by sensitivity (Friswell & Mottershead 1995, *Finite Element Model Updating in
+Structural Dynamics*, ch. 7): each uncertain parameter group g (:data:`GROUPS`, a set of config
+keys) is multiplied by a scale s_g, and the stiffness is exactly linear in the scales,
+K(s) = K_rest + Σ s_g·K_g, so the matrices are assembled once. The fit is a bounded
+``scipy.optimize.least_squares`` (trust-region reflective) on x = log s over the residuals
+r_j = ln(f_model,j / f_target,j), with the analytic eigenvalue sensitivities of M-normalised
+modes (Fox & Kapoor 1968, AIAA J. 6): ∂λ/∂x_g = s_g·φᵀK_gφ (averaged over a degenerate
+eigenspace), ∂ln f/∂x_g = (∂λ/∂x_g)/(2λ). Modes are re-paired at every evaluation
+(:func:`~epicycle.models.modal_targets.pair_modes`: type, then MAC or frequency).
+
+Without ``params`` the groups are chosen by sensitivity: columns of the normalised sensitivity
+matrix are taken in the order of a column-pivoted QR (Golub & Van Loan 2013, §5.4.2) while the
+chosen set stays well conditioned (condition number ≤ :data:`MAX_CONDITION`) and smaller than
+the number of targets.
+
+Damping: Rayleigh ζ(ω) = α/(2ω) + βω/2 fitted to the measured ratios by non-negative least
+squares (Chopra 2012, *Dynamics of Structures*, §11.4), written as ``[lpm.damping]`` ratios at
+the lowest and highest target frequencies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.optimize import least_squares, nnls
+
+from epicycle.config import config_from_dict
+from epicycle.errors import ConfigError
+from epicycle.models.assembly import Assembly, assemble
+from epicycle.models.integrate import small_blas
+from epicycle.models.modal import Modes, modes_of
+from epicycle.models.modal_targets import TargetMode, mac_matrix, pair_modes
+from epicycle.models.params import model_params
+
+FloatArray = NDArray[np.float64]
+MAX_CONDITION = 1e3
+DEFAULT_BOUNDS = (0.1, 10.0)
+_BODIES = ("sun", "ring", "carrier")
+_SETS = ("reaction", "test")
+
+
+def _keys(bodies: tuple[str, ...], key: str) -> tuple[str, ...]:
+    """``lpm.<body>.<key>`` and its per-set bench overrides."""
+    base = tuple(f"lpm.{b}.{key}" for b in bodies)
+    return base + tuple(f"lpm.bench.{s}.{b}.{key}" for s in _SETS for b in bodies)
+
+
+def _shaft(name: str) -> tuple[str, ...]:
+    return tuple(
+        f"lpm.bench.{name}.{k}"
+        for k in (
+            "flexural_stiffness_n_per_m",
+            "torsional_stiffness_nm_per_rad",
+            "axial_stiffness_n_per_m",
+            "tilting_stiffness_nm_per_rad",
+        )
+    )
+
+
+#: Parameter groups: name → config keys multiplied by one scale (keys absent are skipped;
+#: ``mesh`` is ``sun_mesh`` and ``ring_mesh`` together).
+GROUPS: dict[str, tuple[str, ...]] = {
+    "sun_mesh": ("lpm.mesh.sun_planet_stiffness_n_per_m",),
+    "ring_mesh": ("lpm.mesh.ring_planet_stiffness_n_per_m",),
+    "mesh": ("lpm.mesh.sun_planet_stiffness_n_per_m", "lpm.mesh.ring_planet_stiffness_n_per_m"),
+    "bearing": _keys(_BODIES, "bearing_stiffness_n_per_m"),
+    "axial": _keys(_BODIES, "axial_stiffness_n_per_m"),
+    "planet_bearing": _keys(("planet",), "bearing_stiffness_n_per_m")
+    + _keys(("planet",), "axial_stiffness_n_per_m"),
+    "tilt": _keys((*_BODIES, "planet"), "tilting_stiffness_nm_per_rad"),
+    "sun_shaft": _shaft("sun_shaft"),
+    "carrier_shaft": _shaft("carrier_shaft"),
+    "restraint": ("lpm.bench.test_ring_torsional_stiffness_nm_per_rad",),
+}
+#: Candidates of the automatic choice (disjoint groups).
+CANDIDATES = tuple(g for g in GROUPS if g != "mesh")
+
+
+def _get(raw: dict[str, Any], path: str) -> float | None:
+    node: Any = raw
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return float(node) if isinstance(node, int | float) and not isinstance(node, bool) else None
+
+
+def _set(raw: dict[str, Any], path: str, value: float) -> None:
+    *head, last = path.split(".")
+    node = raw
+    for part in head:
+        node = node[part]
+    node[last] = value
+
+
+def _copy(raw: dict[str, Any]) -> dict[str, Any]:
+    return {k: _copy(v) if isinstance(v, dict) else v for k, v in raw.items()}
+
+
+def scaled_values(raw: dict[str, Any], scales: dict[str, float]) -> dict[str, float]:
+    """New values of every config key touched by ``scales`` (dotted path → value)."""
+    out: dict[str, float] = {}
+    for group, s in scales.items():
+        for path in GROUPS[group]:
+            v = _get(raw, path)
+            if v is not None:
+                out[path] = v * s
+    return out
+
+
+def _assembly(raw: dict[str, Any], scales: dict[str, float]) -> Assembly:
+    data = _copy(raw)
+    for path, v in scaled_values(raw, scales).items():
+        _set(data, path, v)
+    return assemble(model_params(config_from_dict(data)))
+
+
+@dataclass(frozen=True)
+class LinearStiffness:
+    """K(s) = K_rest + Σ s_g·K_g (module docstring); ``M`` the mass matrix."""
+
+    assembly: Assembly
+    groups: tuple[str, ...]
+    K_parts: tuple[FloatArray, ...]
+    K_rest: FloatArray
+
+    def K(self, scales: FloatArray) -> FloatArray:
+        """Mean stiffness at ``scales`` (one per group)."""
+        out = self.K_rest.copy()
+        for s, Kg in zip(scales, self.K_parts, strict=True):
+            out += s * Kg
+        return out
+
+
+def linear_stiffness(
+    raw: dict[str, Any], groups: tuple[str, ...], *, drop_empty: bool = False
+) -> LinearStiffness:
+    """Split the mean stiffness into per-group parts; checks the linearity it relies on.
+
+    Raises
+    ------
+    ConfigError
+        A group overlaps another, is absent from the config, or enters non-linearly.
+    """
+    seen: set[str] = set()
+    for g in groups:
+        if g not in GROUPS:
+            raise ConfigError("params", f"unknown parameter {g!r}; known: {', '.join(GROUPS)}")
+        if seen & set(GROUPS[g]):
+            raise ConfigError("params", f"{g!r} overlaps another chosen parameter")
+        seen |= set(GROUPS[g])
+    asm = _assembly(raw, {})
+    K1 = asm.K_mean
+    parts = []
+    kept = []
+    for g in groups:
+        Kg = _assembly(raw, {g: 2.0}).K_mean - K1
+        if not np.any(Kg):
+            if drop_empty:
+                continue
+            raise ConfigError("params", f"{g!r}: no key of this group is set in the config")
+        parts.append(Kg)
+        kept.append(g)
+    groups = tuple(kept)
+    rest = K1 - sum(parts, np.zeros_like(K1))
+    lin = LinearStiffness(asm, groups, tuple(parts), rest)
+    probe = np.linspace(0.5, 1.5, len(groups))
+    direct = _assembly(raw, dict(zip(groups, probe, strict=True))).K_mean
+    if not np.allclose(lin.K(probe), direct, rtol=1e-9, atol=1e-9 * np.abs(K1).max()):
+        raise ConfigError("params", f"{groups}: the stiffness is not linear in these scales")
+    return lin
+
+
+def _observe(asm: Assembly, targets: tuple[TargetMode, ...]) -> tuple[list[str], FloatArray]:
+    """Shape keys shared by all shaped targets that are model coordinates, and their rows."""
+    shaped = [t.shape for t in targets if t.shape]
+    if not shaped:
+        return [], np.zeros((0, asm.n_dof))
+    keys = [k for k in shaped[0] if k in asm.dof_names and all(k in s for s in shaped)]
+    return keys, np.vstack([asm.row(k) for k in keys]) if keys else np.zeros((0, asm.n_dof))
+
+
+@dataclass
+class _Problem:
+    lin: LinearStiffness
+    targets: tuple[TargetMode, ...]
+    keys: list[str]
+    rows: FloatArray
+    f_target: FloatArray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.f_target = np.asarray([t.frequency_hz for t in self.targets])
+
+    def modes(self, scales: FloatArray) -> Modes:
+        return modes_of(self.lin.assembly, self.lin.K(scales))
+
+    def pair(self, modes: Modes) -> NDArray[np.int_]:
+        hz = np.asarray([m.frequency_hz for m in modes.modes])
+        mac = None
+        if len(self.keys) >= 2:
+            psi = [
+                np.asarray([t.shape[k] for k in self.keys]) if t.shape else None
+                for t in self.targets
+            ]
+            mac = mac_matrix(psi, [self.rows @ m.shapes for m in modes.modes])
+        types = [t.type for t in self.targets]
+        return pair_modes(self.f_target, types, hz, [m.type for m in modes.modes], mac)
+
+    def residual_and_jac(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        s = np.exp(x)
+        modes = self.modes(s)
+        idx = self.pair(modes)
+        r = np.empty(len(idx))
+        J = np.empty((len(idx), len(s)))
+        for j, i in enumerate(idx):
+            m = modes.modes[i]
+            lam = (2 * np.pi * m.frequency_hz) ** 2
+            phi = m.shapes
+            for g, Kg in enumerate(self.lin.K_parts):
+                dlam = s[g] * float(np.trace(phi.T @ Kg @ phi)) / phi.shape[1]
+                J[j, g] = dlam / (2 * lam)
+            r[j] = math.log(m.frequency_hz / self.f_target[j])
+        return r, J
+
+
+def _choose(problem: _Problem, max_params: int) -> tuple[list[int], FloatArray]:
+    """Columns chosen by pivoted QR under the condition limit, and all singular values."""
+    _, J = problem.residual_and_jac(np.zeros(len(problem.lin.groups)))
+    norms = np.linalg.norm(J, axis=0)
+    live = np.flatnonzero(norms > 1e-6 * norms.max())
+    Jn = J[:, live] / norms[live]
+    _, _, piv = scipy.linalg.qr(Jn, pivoting=True, mode="economic")
+    chosen: list[int] = []
+    for p in piv:
+        trial = [*chosen, int(live[p])]
+        sv = np.linalg.svd(J[:, trial] / norms[trial], compute_uv=False)
+        if len(trial) > max_params or sv[0] / sv[-1] > MAX_CONDITION:
+            continue
+        chosen = trial
+    return chosen, np.linalg.svd(Jn, compute_uv=False)
+
+
+@dataclass(frozen=True)
+class ModeResidual:
+    """One paired mode before and after calibration."""
+
+    target_hz: float
+    type: str | None
+    model_hz_before: float
+    model_hz_after: float
+    model_type: str
+    target_damping: float | None
+    model_damping_after: float
+
+    @property
+    def error_after(self) -> float:
+        """Relative frequency error after calibration (fraction)."""
+        return self.model_hz_after / self.target_hz - 1.0
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Result of :func:`calibrate` (scales, new config values, residuals, conditioning)."""
+
+    scales: dict[str, float]
+    bounds: tuple[float, float]
+    values: dict[str, float]
+    modes: tuple[ModeResidual, ...]
+    singular_values: tuple[float, ...]
+    candidate_singular_values: tuple[float, ...]
+    rayleigh: tuple[float, float] | None
+    damping_values: dict[str, float]
+    pairing: str
+    status: str
+
+    @property
+    def mean_error_before(self) -> float:
+        """Mean |relative frequency error| before calibration."""
+        return float(np.mean([abs(m.model_hz_before / m.target_hz - 1) for m in self.modes]))
+
+    @property
+    def mean_error_after(self) -> float:
+        """Mean |relative frequency error| after calibration."""
+        return float(np.mean([abs(m.error_after) for m in self.modes]))
+
+    @property
+    def condition(self) -> float:
+        """Condition number of the chosen parameters' normalised sensitivity matrix."""
+        sv = self.singular_values
+        return float(sv[0] / sv[-1]) if sv and sv[-1] > 0 else math.inf
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The fit report."""
+        lo, hi = self.bounds
+        return {
+            "status": self.status,
+            "pairing": self.pairing,
+            "mean_frequency_error_before": self.mean_error_before,
+            "mean_frequency_error_after": self.mean_error_after,
+            "parameters": {
+                g: {"scale": s, "bounds": [lo, hi], "at_bound": bool(s <= lo * 1.001 or s >= hi / 1.001)}
+                for g, s in self.scales.items()
+            },
+            "values": self.values,
+            "damping": {"rayleigh_alpha_beta": self.rayleigh, "values": self.damping_values},
+            "singular_values": list(self.singular_values),
+            "condition_number": self.condition,
+            "candidate_singular_values": list(self.candidate_singular_values),
+            "modes": [
+                {
+                    "target_hz": m.target_hz,
+                    "type": m.type,
+                    "model_type": m.model_type,
+                    "model_hz_before": m.model_hz_before,
+                    "model_hz_after": m.model_hz_after,
+                    "error_after": m.error_after,
+                    "target_damping": m.target_damping,
+                    "model_damping_after": m.model_damping_after,
+                }
+                for m in self.modes
+            ],
+        }
+
+
+def fit_rayleigh(freqs_hz: FloatArray, ratios: FloatArray) -> tuple[float, float]:
+    """Non-negative α, β of ζ(ω) = α/(2ω) + βω/2 closest to ``ratios`` (least squares)."""
+    w = 2 * np.pi * np.asarray(freqs_hz, dtype=float)
+    A = np.column_stack([1 / (2 * w), w / 2])
+    scale = np.linalg.norm(A, axis=0)
+    coef, _ = nnls(A / scale, np.asarray(ratios, dtype=float))
+    alpha, beta = coef / scale
+    return float(alpha), float(beta)
+
+
+def _rayleigh_ratio(ab: tuple[float, float] | None, f_hz: float) -> float:
+    if ab is None:
+        return math.nan
+    w = 2 * np.pi * f_hz
+    return ab[0] / (2 * w) + ab[1] * w / 2
+
+
+def _damping(targets: tuple[TargetMode, ...]) -> tuple[tuple[float, float] | None, dict[str, float]]:
+    damped = [t for t in targets if t.damping_ratio is not None]
+    if len(damped) < 2:
+        return None, {}
+    f = np.asarray([t.frequency_hz for t in damped])
+    ab = fit_rayleigh(f, np.asarray([t.damping_ratio for t in damped], dtype=float))
+    lo, hi = float(f.min()), float(f.max())
+    if math.isclose(lo, hi):
+        return ab, {}
+    return ab, {
+        "lpm.damping.ratio_low": _rayleigh_ratio(ab, lo),
+        "lpm.damping.ratio_high": _rayleigh_ratio(ab, hi),
+        "lpm.damping.frequency_low_hz": lo,
+        "lpm.damping.frequency_high_hz": hi,
+    }
+
+
+def calibrate(
+    raw: dict[str, Any],
+    targets: tuple[TargetMode, ...],
+    params: tuple[str, ...] | None = None,
+    *,
+    bounds: tuple[float, float] = DEFAULT_BOUNDS,
+    max_params: int = 4,
+) -> Calibration:
+    """Fit stiffness scales and Rayleigh damping of the config ``raw`` to ``targets``.
+
+    Parameters
+    ----------
+    raw : dict
+        The config as parsed TOML (keys are scaled in it, so the result can be written back).
+    targets : tuple of TargetMode
+        Measured modes (Hz, damping fraction, type, shape).
+    params : tuple of str, optional
+        Groups of :data:`GROUPS` to fit; default: chosen by sensitivity among
+        :data:`CANDIDATES` (module docstring).
+    bounds : (float, float)
+        Lower and upper bound of every scale.
+    max_params : int
+        Most groups the automatic choice takes.
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    ConfigError
+        No targets, non-finite targets, fewer targets than parameters, unknown or absent
+        parameters, or targets that cannot be paired by type.
+    """
+    if not targets:
+        raise ConfigError("targets", "no target modes")
+    for n, t in enumerate(targets):
+        if not (math.isfinite(t.frequency_hz) and t.frequency_hz > 0):
+            raise ConfigError("targets", f"mode {n}: frequency {t.frequency_hz} is not finite > 0")
+    lo, hi = bounds
+    if not (0 < lo < 1 < hi):
+        raise ConfigError("bounds", f"need 0 < low < 1 < high, got {bounds}")
+    with small_blas():
+        if params is not None and len(targets) <= len(params):
+            raise ConfigError(
+                "targets", f"{len(targets)} target modes for {len(params)} parameters: need more"
+            )
+        groups = tuple(params) if params is not None else _present(raw)
+        lin = linear_stiffness(raw, groups, drop_empty=params is None)
+        keys, rows = _observe(lin.assembly, targets)
+        problem = _Problem(lin, targets, keys, rows)
+        cand_sv: FloatArray = np.zeros(0)
+        if params is None:
+            if len(targets) < 2:
+                raise ConfigError("targets", "1 target mode: need at least 2 to fit a parameter")
+            chosen, cand_sv = _choose(problem, min(max_params, len(targets) - 1))
+            groups = tuple(lin.groups[c] for c in chosen)
+            lin = LinearStiffness(
+                lin.assembly,
+                groups,
+                tuple(lin.K_parts[c] for c in chosen),
+                lin.K(np.asarray([0.0 if i in chosen else 1.0 for i in range(len(lin.groups))])),
+            )
+            problem = _Problem(lin, targets, keys, rows)
+        before = problem.modes(np.ones(len(groups)))
+        idx_before = problem.pair(before)
+        sol = least_squares(
+            lambda x: problem.residual_and_jac(x)[0],
+            np.zeros(len(groups)),
+            jac=lambda x: problem.residual_and_jac(x)[1],
+            bounds=(math.log(lo), math.log(hi)),
+            method="trf",
+            xtol=1e-12,
+            ftol=1e-12,
+            gtol=1e-12,
+        )
+        scales = np.exp(sol.x)
+        after = problem.modes(scales)
+        idx_after = problem.pair(after)
+        _, J = problem.residual_and_jac(sol.x)
+    norms = np.linalg.norm(J, axis=0)
+    sv = np.linalg.svd(J / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    ab, damping_values = _damping(targets)
+    residuals = tuple(
+        ModeResidual(
+            t.frequency_hz,
+            t.type,
+            before.modes[ib].frequency_hz,
+            after.modes[ia].frequency_hz,
+            after.modes[ia].type,
+            t.damping_ratio,
+            _rayleigh_ratio(ab, after.modes[ia].frequency_hz),
+        )
+        for t, ib, ia in zip(targets, idx_before, idx_after, strict=True)
+    )
+    scale_map = {g: float(s) for g, s in zip(groups, scales, strict=True)}
+    return Calibration(
+        scales=scale_map,
+        bounds=bounds,
+        values=scaled_values(raw, scale_map),
+        modes=residuals,
+        singular_values=tuple(float(v) for v in sv),
+        candidate_singular_values=tuple(float(v) for v in cand_sv),
+        rayleigh=ab,
+        damping_values=damping_values,
+        pairing="type + MAC" if len(keys) >= 2 else "type + frequency",
+        status=str(sol.message),
+    )
+
+
+def _present(raw: dict[str, Any]) -> tuple[str, ...]:
+    """Candidate groups with at least one key set in ``raw``."""
+    return tuple(g for g in CANDIDATES if any(_get(raw, p) is not None for p in GROUPS[g]))
