@@ -10,38 +10,24 @@ import itertools
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from epicycle.config import load_config
 from epicycle.models.assembly import assemble
 from epicycle.models.modal import modes_of
 from epicycle.models.params import model_params
-
-TABLE_27 = [
-    (77, "R"), (154, "R"), (172, "R"), (197, "R"), (241, "R"), (291, "T"), (320, "T"),
-    (342, "R"), (384, "R"), (413, "R"), (436, "R"), (None, "R"), (531, "T"), (552, "R"),
-    (592, "R"), (618, "R"), (697, "T"), (720, "R"), (None, "R"), (815, "R"),
-]
+from epicycle.models.study_modes import STUDY_MODEL_MODES, type_matched_errors
 
 
 def type_matched_error(modes: list[tuple[float, str]]) -> tuple[float, float, int]:
-    """Mean relative error of the valued table modes paired by type (assignment), order
-    pairing error, and type agreements of order pairing."""
-    errs = []
-    for kind in ("R", "T"):
-        tab = [f for f, t in TABLE_27 if t == kind and f is not None]
-        mod = [f for f, t in modes if t == kind]
-        if len(mod) < len(tab):
-            return float("inf"), float("inf"), 0
-        cost = np.abs(np.subtract.outer(tab, mod)) / np.asarray(tab)[:, None]
-        r, c = linear_sum_assignment(cost)
-        errs += list(cost[r, c])
-    first = modes[: len(TABLE_27)]
-    if len(first) < len(TABLE_27):
-        return float(np.mean(errs)), float("inf"), 0
-    order = [abs(m[0] - f) / f for m, (f, _) in zip(first, TABLE_27) if f is not None]
-    agree = sum(m[1] == t for m, (_, t) in zip(first, TABLE_27))
-    return float(np.mean(errs)), float(np.mean(order)), agree
+    """Mean type-matched error vs Table 2.7, order-pairing error, order type agreements."""
+    tm = float(np.mean(type_matched_errors(modes, STUDY_MODEL_MODES)))
+    first = modes[: len(STUDY_MODEL_MODES)]
+    if len(first) < len(STUDY_MODEL_MODES):
+        return tm, float("inf"), 0
+    pairs = list(zip(first, STUDY_MODEL_MODES, strict=True))
+    order = [abs(m[0] - f) / f for m, (f, _) in pairs if f is not None]
+    agree = sum(m[1] == t for m, (_, t) in pairs)
+    return tm, float(np.mean(order)), agree
 
 
 def reading_params(base, rot, tilt, inertia, shaft_rot, ground, reaction_ring, twist):
@@ -72,7 +58,7 @@ def reading_params(base, rot, tilt, inertia, shaft_rot, ground, reaction_ring, t
             )
             if name != "planet" and not ground(s.name, name):
                 b = replace(b, bearing_n_per_m=0.0, axial_n_per_m=0.0, tilting_nm_per_rad=0.0)
-                if not (name == "ring"):
+                if name != "ring":
                     b = replace(b, torsional_nm_per_rad=0.0)
             bodies[name] = b
         sets.append(replace(s, face_width_m=s.face_width_m if twist else 1e-9, **bodies))
@@ -116,13 +102,22 @@ def main() -> None:
         ml = [(m.frequency_hz, m.type) for m in modes.modes]
         tm, om, agree = type_matched_error(ml)
         below = sum(f < 815 * 1.001 for f, _ in ml)
-        rows.append((tm, om, agree, below, ml[0][0], modes.rigid_body_modes,
-                     (rot, tilt, inertia, shaft_rot, ground, rring, twist)))
+        rows.append(
+            (
+                tm,
+                om,
+                agree,
+                below,
+                ml[0][0],
+                modes.rigid_body_modes,
+                (rot, tilt, inertia, shaft_rot, ground, rring, twist),
+            )
+        )
     rows.sort(key=lambda r: r[0])
     print(f"{len(rows)} readings")
     print("type-matched  order  agree  n<815  lowest  rigid  reading")
     for tm, om, agree, below, low, rig, rd in rows[: args.top]:
-        print(f"{100*tm:10.2f}% {100*om:6.1f}% {agree:5d} {below:6d} {low:7.1f} {rig:5d}  {rd}")
+        print(f"{100 * tm:10.2f}% {100 * om:6.1f}% {agree:5d} {below:6d} {low:7.1f} {rig:5d}  {rd}")
 
 
 if __name__ == "__main__":

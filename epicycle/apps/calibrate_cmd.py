@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from epicycle.config import load_config, read_toml
 from epicycle.errors import ConfigError
@@ -17,16 +18,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--config", required=True, help="gearbox config (TOML) to calibrate")
     p.add_argument(
-        "--targets", required=True, help="measured modes: CSV (frequency_hz[,damping_ratio][,type])"
-        " or the JSON of `epicycle identify`"
+        "--targets",
+        required=True,
+        help="measured modes: CSV (frequency_hz[,damping_ratio][,type])"
+        " or the JSON of `epicycle identify`",
     )
     p.add_argument("--out", required=True, help="calibrated config to write (TOML)")
     p.add_argument(
         "--params", default=None, help="comma-separated parameter groups (default: by sensitivity)"
     )
-    p.add_argument(
-        "--bounds", default=None, help="LOW,HIGH bounds of every scale (default 0.1,10)"
-    )
+    p.add_argument("--bounds", default=None, help="LOW,HIGH bounds of every scale (default 0.1,10)")
     p.add_argument("--report", default=None, help="fit report JSON (default: OUT + .report.json)")
     p.add_argument("--json", action="store_true", help="print the fit report as JSON")
     p.set_defaults(func=run)
@@ -44,7 +45,7 @@ def _bounds(text: str | None) -> tuple[float, float]:
     return lo, hi
 
 
-def _provenance(config: str, targets: str, result_json: dict) -> str:  # type: ignore[type-arg]
+def _provenance(config: str, targets: str, result_json: dict[str, Any]) -> str:
     scales = ", ".join(f"{g} ×{v['scale']:.4g}" for g, v in result_json["parameters"].items())
     return (
         f"# Calibrated by `epicycle calibrate` from {config} against {targets}:\n"

@@ -305,7 +305,11 @@ class Calibration:
             "mean_frequency_error_before": self.mean_error_before,
             "mean_frequency_error_after": self.mean_error_after,
             "parameters": {
-                g: {"scale": s, "bounds": [lo, hi], "at_bound": bool(s <= lo * 1.001 or s >= hi / 1.001)}
+                g: {
+                    "scale": s,
+                    "bounds": [lo, hi],
+                    "at_bound": bool(s <= lo * 1.001 or s >= hi / 1.001),
+                }
                 for g, s in self.scales.items()
             },
             "values": self.values,
@@ -346,7 +350,9 @@ def _rayleigh_ratio(ab: tuple[float, float] | None, f_hz: float) -> float:
     return ab[0] / (2 * w) + ab[1] * w / 2
 
 
-def _damping(targets: tuple[TargetMode, ...]) -> tuple[tuple[float, float] | None, dict[str, float]]:
+def _damping(
+    targets: tuple[TargetMode, ...],
+) -> tuple[tuple[float, float] | None, dict[str, float]]:
     damped = [t for t in targets if t.damping_ratio is not None]
     if len(damped) < 2:
         return None, {}

@@ -126,7 +126,9 @@ def read_targets(path: str | Path) -> tuple[TargetMode, ...]:
     return tuple(targets)
 
 
-def mac_matrix(target_shapes: list[FloatArray | None], model_shapes: list[FloatArray]) -> FloatArray:
+def mac_matrix(
+    target_shapes: list[FloatArray | None], model_shapes: list[FloatArray]
+) -> FloatArray:
     """MAC of each target shape (rows) against each model eigenspace (columns).
 
     ``model_shapes[j]`` is (n_obs, multiplicity): the model mode read at the targets'

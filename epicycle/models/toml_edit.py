@@ -30,6 +30,32 @@ def format_float(value: float) -> str:
     return text
 
 
+def _replace_in_place(lines: list[str], pending: dict[str, float]) -> dict[str, int]:
+    """Set the keys of ``pending`` found in ``lines`` (popping them); last key line per table."""
+    table = ""
+    last_line: dict[str, int] = {}
+    for i, line in enumerate(lines):
+        if _ARRAY_HEADER.match(line):
+            table = "\0array"
+            continue
+        head = _HEADER.match(line)
+        if head:
+            table = head.group(1).strip()
+            last_line[table] = i
+            continue
+        entry = _ENTRY.match(line)
+        if not entry or table == "\0array":
+            continue
+        last_line[table] = i
+        path = f"{table}.{entry.group(2)}" if table else entry.group(2)
+        if path in pending:
+            new = format_float(pending.pop(path))
+            comment = entry.group(6) or ""
+            pad = entry.group(5) if comment else ""
+            lines[i] = f"{entry.group(1)}{entry.group(2)}{entry.group(3)}{new}{pad}{comment}"
+    return last_line
+
+
 def set_values(text: str, values: dict[str, float]) -> str:
     """``text`` with the dotted keys of ``values`` set (see the module docstring).
 
@@ -47,28 +73,7 @@ def set_values(text: str, values: dict[str, float]) -> str:
     """
     lines = text.splitlines()
     pending = dict(values)
-    table = ""
-    last_line: dict[str, int] = {}
-    for i, line in enumerate(lines):
-        if _ARRAY_HEADER.match(line):
-            table = "\0array"
-            continue
-        head = _HEADER.match(line)
-        if head:
-            table = head.group(1).strip()
-            last_line[table] = i
-            continue
-        entry = _ENTRY.match(line)
-        if not entry:
-            continue
-        if table != "\0array":
-            last_line[table] = i
-        path = f"{table}.{entry.group(2)}" if table else entry.group(2)
-        if path in pending:
-            new = format_float(pending.pop(path))
-            comment = entry.group(6) or ""
-            pad = entry.group(5) if comment else ""
-            lines[i] = f"{entry.group(1)}{entry.group(2)}{entry.group(3)}{new}{pad}{comment}"
+    last_line = _replace_in_place(lines, pending)
     inserts: dict[int, list[str]] = {}
     appended: dict[str, list[str]] = {}
     for path, value in pending.items():
