@@ -80,12 +80,86 @@ GROUNDS = {
 }
 
 
+def _scaled(p, mesh=1.0, bearing=1.0, planet=1.0, mass=1.0, inertia=1.0):  # type: ignore[no-untyped-def]
+    """``p`` with mesh/central-bearing/planet-bearing stiffness and mass/inertia scaled."""
+    sets = []
+    for s in p.sets:
+        bodies = {}
+        for n in ("sun", "ring", "carrier", "planet"):
+            b = getattr(s, n)
+            k = planet if n == "planet" else bearing
+            bodies[n] = replace(
+                b,
+                mass_kg=b.mass_kg * mass,
+                inertia_kgm2=b.inertia_kgm2 * inertia,
+                tilting_inertia_kgm2=b.tilting_inertia_kgm2 * inertia,
+                bearing_n_per_m=b.bearing_n_per_m * k,
+                axial_n_per_m=b.axial_n_per_m * k,
+            )
+        sets.append(
+            replace(
+                s,
+                sun_mesh_n_per_m=s.sun_mesh_n_per_m * mesh,
+                ring_mesh_n_per_m=s.ring_mesh_n_per_m * mesh,
+                **bodies,
+            )
+        )
+    return replace(p, sets=tuple(sets))
+
+
+def _grid(base, extra):  # type: ignore[no-untyped-def]
+    """Readings (reaction ring rigid, face twist on) × the ``extra`` scale hypotheses."""
+    rows = []
+    axes = (("angle", "rho"), ("angle", "rho"), ("polar", "diametral"), ("angle", "rho"))
+    for rot, tilt, inertia, shaft_rot in itertools.product(*axes):
+        for ground in GROUNDS:
+            p0 = reading_params(base, rot, tilt, inertia, shaft_rot, GROUNDS[ground], "rigid", True)
+            for kw in extra:
+                modes = [
+                    (m.frequency_hz, m.type) for m in modes_of(assemble(_scaled(p0, **kw))).modes
+                ]
+                tm, om, agree = type_matched_error(modes)
+                below = sum(f < 815 * 1.001 for f, _ in modes)
+                rows.append(
+                    (
+                        tm,
+                        om,
+                        agree,
+                        below,
+                        modes[0][0],
+                        0,
+                        (rot, tilt, inertia, shaft_rot, ground, kw),
+                    )
+                )
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default="configs/cantabria_b2b.toml")
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--units", action="store_true", help="add unit-slip hypotheses (×1e3 mass...)")
+    ap.add_argument("--scales", action="store_true", help="free mesh/bearing scales 1..0.01")
     args = ap.parse_args()
     base = model_params(load_config(args.config))
+    if args.units or args.scales:
+        if args.units:
+            extra = [
+                {"mass": a, "inertia": b, "mesh": c, "bearing": c, "planet": c}
+                for a, b, c in itertools.product((1, 1e3), (1, 1e3, 1e-3), (1, 1e-3))
+            ]
+        else:
+            levels = (1, 0.3, 0.1, 0.03, 0.01)
+            extra = [
+                {"mesh": a, "bearing": b, "planet": c}
+                for a, b, c in itertools.product(levels, levels, levels)
+            ]
+        rows = _grid(base, extra)
+        rows.sort(key=lambda r: r[0])
+        print(f"{len(rows)} readings × hypotheses")
+        for tm, om, agree, below, low, _, rd in rows[: args.top]:
+            print(f"{100 * tm:10.2f}% {100 * om:6.1f}% {agree:5d} {below:6d} {low:7.1f}  {rd}")
+        return
     rows = []
     axes = (
         ("angle", "rho"),

@@ -246,6 +246,10 @@ class LpmSection(_Section):
     """``[lpm]``: lumped-parameter model parameters (SPEC §3), SI units."""
 
     dof: Literal["planar", "3d", "torsional"] = "planar"
+    #: How the rotational entries are read: "physical" (tilting/torsional stiffness in N·m/rad
+    #: on angles, inertia polar) or "study" (the source study's matrices: those entries act on
+    #: ρ = r·angle, i.e. are N/m, and the tabulated inertia is diametral, polar = 2·I; SPEC §3).
+    convention: Literal["physical", "study"] = "physical"
     mesh: LpmMesh
     sun: LpmBody
     ring: LpmBody

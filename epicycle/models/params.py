@@ -237,6 +237,36 @@ def _shaft(shaft: object) -> ShaftParams:
     )
 
 
+def study_reading(body: BodyParams) -> BodyParams:
+    """``body`` read as the study writes its matrices (``[lpm] convention = "study"``).
+
+    Its rotational entries act on ρ = r·angle, so a tabulated k [N/m on ρ] is k·r² N·m/rad
+    on the angle; its mass block diag(m, m, m, I/r², I/r², 2I/r²) makes the tabulated I the
+    diametral inertia (the tilts' inertia) and 2·I the polar one (SPEC §3).
+    """
+    r2 = body.radius_m**2
+    return replace(
+        body,
+        inertia_kgm2=2 * body.inertia_kgm2,
+        tilting_inertia_kgm2=body.inertia_kgm2,
+        torsional_nm_per_rad=body.torsional_nm_per_rad * r2,
+        tilting_nm_per_rad=body.tilting_nm_per_rad * r2,
+    )
+
+
+def _study_set(s: SetParams, rigid_ring: bool) -> SetParams:
+    bodies = {b: study_reading(getattr(s, b)) for b in BODIES}
+    if rigid_ring:  # bolted to the housing: numerically rigid in either reading
+        bodies["ring"] = replace(bodies["ring"], torsional_nm_per_rad=RIGID_TORSION_NM_PER_RAD)
+    return _with_bodies(s, bodies)
+
+
+def _study_shaft(shaft: ShaftParams | None, radius_m: float) -> ShaftParams | None:
+    if shaft is None:
+        return None
+    return replace(shaft, torsional_nm_per_rad=shaft.torsional_nm_per_rad * radius_m**2)
+
+
 def model_params(
     cfg: GearboxConfig, *, variant: Variant | None = None, bench: bool | None = None
 ) -> ModelParams:
@@ -281,6 +311,14 @@ def model_params(
     else:
         sets = (_hold_fixed_member(_single_set(cfg, lpm, "single"), gb.fixed),)
         shafts = (None, None)
+    if lpm.convention == "study":
+        rigid = [s.ring.torsional_nm_per_rad >= RIGID_TORSION_NM_PER_RAD for s in sets]
+        sets = tuple(_study_set(s, r) for s, r in zip(sets, rigid, strict=True))
+        s0 = sets[0]
+        shafts = (
+            _study_shaft(shafts[0], s0.sun.radius_m),
+            _study_shaft(shafts[1], s0.carrier.radius_m),
+        )
     d = lpm.damping
     return ModelParams(
         variant=variant or lpm.dof,

@@ -219,3 +219,36 @@ def test_bad_targets_exit_2(
     err = capsys.readouterr().err
     assert message in err
     assert str(targets) in err or "targets" in err
+
+
+def test_study_convention_is_the_hand_converted_physical_model() -> None:
+    raw = read_toml(BENCH, "config")
+    study = copy.deepcopy(raw)
+    study["lpm"]["convention"] = "study"
+    hand = copy.deepcopy(raw)
+    lpm = hand["lpm"]
+    for body in ("sun", "ring", "carrier", "planet"):
+        t = lpm[body]
+        r2 = t["radius_m"] ** 2
+        t["tilting_inertia_kgm2"] = t["inertia_kgm2"]
+        t["inertia_kgm2"] *= 2
+        t["torsional_stiffness_nm_per_rad"] = t.get("torsional_stiffness_nm_per_rad", 0.0) * r2
+        t["tilting_stiffness_nm_per_rad"] *= r2
+        for s in ("reaction", "test"):
+            over = lpm["bench"].get(s, {}).get(body, {})
+            if "tilting_stiffness_nm_per_rad" in over:
+                over["tilting_stiffness_nm_per_rad"] *= r2
+    lpm["bench"]["test_ring_torsional_stiffness_nm_per_rad"] *= lpm["ring"]["radius_m"] ** 2
+    for shaft, body in (("sun_shaft", "sun"), ("carrier_shaft", "carrier")):
+        lpm["bench"][shaft]["torsional_stiffness_nm_per_rad"] *= lpm[body]["radius_m"] ** 2
+    f_study = [m.frequency_hz for m in _modes(study).modes]
+    f_hand = [m.frequency_hz for m in _modes(hand).modes]
+    np.testing.assert_allclose(f_study, f_hand, rtol=1e-9)
+    assert f_study[0] < 100.0  # the restraint on ρ is 7.9e6·r² N·m/rad: the ring mode drops
+
+
+def test_convention_is_validated() -> None:
+    raw = read_toml(BENCH, "config")
+    raw["lpm"]["convention"] = "thesis"
+    with pytest.raises(ConfigError, match="convention"):
+        config_from_dict(raw)
