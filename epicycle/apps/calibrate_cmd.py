@@ -84,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{result.status}  pairing: {result.pairing}  condition: {result.condition:.3g}")
     lo, hi = result.bounds
+    if result.unidentified:
+        print(f"  not seen by the targets (left unchanged by the data): {result.unidentified}")
     for g, s in result.scales.items():
         print(f"  {g:<14} ×{s:<10.4g} bounds [{lo:g}, {hi:g}]")
     print(f"{'target Hz':>10} {'type':>4} {'before':>9} {'after':>9} {'err %':>7}")

@@ -279,6 +279,7 @@ class Calibration:
     damping_values: dict[str, float]
     pairing: str
     status: str
+    unidentified: tuple[str, ...] = ()
 
     @property
     def mean_error_before(self) -> float:
@@ -302,6 +303,7 @@ class Calibration:
         return {
             "status": self.status,
             "pairing": self.pairing,
+            "unidentified": list(self.unidentified),
             "mean_frequency_error_before": self.mean_error_before,
             "mean_frequency_error_after": self.mean_error_after,
             "parameters": {
@@ -450,6 +452,10 @@ def calibrate(
         idx_after = problem.pair(after)
         _, J = problem.residual_and_jac(sol.x)
     norms = np.linalg.norm(J, axis=0)
+    # a group the targets do not see keeps whatever value the solver left: say so
+    blind = tuple(
+        g for g, n in zip(groups, norms, strict=True) if n < 1e-6 * max(norms.max(), 1e-300)
+    )
     sv = np.linalg.svd(J / np.where(norms > 0, norms, 1.0), compute_uv=False)
     ab, damping_values = _damping(targets)
     residuals = tuple(
@@ -476,6 +482,7 @@ def calibrate(
         damping_values=damping_values,
         pairing="type + MAC" if len(keys) >= 2 else "type + frequency",
         status=str(sol.message),
+        unidentified=blind,
     )
 
 

@@ -71,6 +71,16 @@ def test_recovers_a_known_perturbation() -> None:
     assert result.mean_error_after < 1e-6
 
 
+def test_a_parameter_the_targets_do_not_see_is_reported() -> None:
+    raw = _single_set_raw()
+    rotational = tuple(
+        TargetMode(m.frequency_hz, None, m.type) for m in _modes(raw).modes if m.type == "R"
+    )
+    result = calibrate(raw, rotational, ("ring_mesh", "bearing"))  # bearings: translation only
+    assert result.unidentified == ("bearing",)
+    assert result.scales["ring_mesh"] == pytest.approx(1.0, rel=1e-6)
+
+
 def test_analytic_sensitivities_match_finite_differences() -> None:
     raw = _single_set_raw()
     lin = linear_stiffness(raw, ("sun_mesh", "ring_mesh", "bearing"))
@@ -252,3 +262,56 @@ def test_convention_is_validated() -> None:
     raw["lpm"]["convention"] = "thesis"
     with pytest.raises(ConfigError, match="convention"):
         config_from_dict(raw)
+
+
+def test_identify_json_targets(tmp_path: Path) -> None:
+    doc = {
+        "method": "obma",
+        "recordings": ["r.uff"],
+        "orders": [65.0],
+        "modes": [
+            {"frequency_hz": 76.0, "damping_ratio": 0.01, "mpc": 0.9, "stable_orders": 5,
+             "shape": {"test.ring.u": [1.0, 0.0], "acc_ring": [0.2, -0.1]}},
+            {"frequency_hz": 136.0, "damping_ratio": 0.02, "type": "R"},
+        ],
+        "crossings": [],
+        "harmonics_flagged": [],
+    }  # fmt: skip
+    path = tmp_path / "identify.json"
+    path.write_text(__import__("json").dumps(doc))
+    targets = read_targets(path)
+    assert [t.frequency_hz for t in targets] == [76.0, 136.0]
+    assert targets[0].shape == {"test.ring.u": 1 + 0j, "acc_ring": 0.2 - 0.1j}
+    assert targets[1].type == "R" and targets[0].type is None
+    doc["modes"][0]["shape"]["acc_ring"] = [0.2]  # type: ignore[index]
+    path.write_text(__import__("json").dumps(doc))
+    with pytest.raises(ConfigError, match=r"modes\[0\].shape.acc_ring: expected \[re, im\]"):
+        read_targets(path)
+
+
+def test_toml_edit_appends_missing_keys_and_tables() -> None:
+    text = "[a]\nx = 1.0  # keep\n\n[b]\ny = 2\n"
+    new = set_values(text, {"a.x": 3.5, "a.z": 1e-7, "c.d.w": 2.0})
+    doc = __import__("tomllib").loads(new)
+    assert doc == {"a": {"x": 3.5, "z": 1e-7}, "b": {"y": 2}, "c": {"d": {"w": 2.0}}}
+    assert "x = 3.5  # keep" in new
+
+
+def test_calibration_pairs_by_mac_when_targets_carry_shapes() -> None:
+    raw = _single_set_raw()
+    truth = {"ring_mesh": 0.7, "bearing": 1.3}
+    perturbed = _perturbed(raw, truth)
+    asm = assemble(model_params(config_from_dict(perturbed)))
+    targets = tuple(
+        TargetMode(
+            m.frequency_hz,
+            None,
+            None,
+            {name: complex(v) for name, v in zip(asm.dof_names, asm.T @ m.shapes[:, 0])},
+        )
+        for m in _modes(perturbed).modes  # a pair's first vector: MAC spans the model's pair
+    )
+    result = calibrate(raw, targets, tuple(truth))
+    assert result.pairing == "type + MAC"
+    for group, scale in truth.items():
+        assert result.scales[group] == pytest.approx(scale, rel=1e-3)
