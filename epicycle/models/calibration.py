@@ -105,7 +105,20 @@ def _copy(raw: dict[str, Any]) -> dict[str, Any]:
 
 
 def scaled_values(raw: dict[str, Any], scales: dict[str, float]) -> dict[str, float]:
-    """New values of every config key touched by ``scales`` (dotted path → value)."""
+    """New values of every config key touched by ``scales``.
+
+    Parameters
+    ----------
+    raw : dict
+        Parsed TOML config.
+    scales : dict
+        Group of :data:`GROUPS` → scale factor.
+
+    Returns
+    -------
+    dict
+        Dotted key path → scaled value (SI, the key's own unit); keys absent from ``raw`` skipped.
+    """
     out: dict[str, float] = {}
     for group, s in scales.items():
         for path in GROUPS[group]:
@@ -336,7 +349,20 @@ class Calibration:
 
 
 def fit_rayleigh(freqs_hz: FloatArray, ratios: FloatArray) -> tuple[float, float]:
-    """Non-negative α, β of ζ(ω) = α/(2ω) + βω/2 closest to ``ratios`` (least squares)."""
+    """Non-negative α, β of ζ(ω) = α/(2ω) + βω/2 closest to ``ratios`` (least squares).
+
+    Parameters
+    ----------
+    freqs_hz : ndarray
+        Natural frequencies, Hz.
+    ratios : ndarray
+        Measured damping ratios (fractions).
+
+    Returns
+    -------
+    (float, float)
+        α (1/s) and β (s) of C = αM + βK (Chopra 2012, §11.4), by NNLS on scaled columns.
+    """
     w = 2 * np.pi * np.asarray(freqs_hz, dtype=float)
     A = np.column_stack([1 / (2 * w), w / 2])
     scale = np.linalg.norm(A, axis=0)
@@ -384,7 +410,7 @@ def calibrate(
     Parameters
     ----------
     raw : dict
-        The config as parsed TOML (keys are scaled in it, so the result can be written back).
+        The config as parsed TOML (not modified; the result's ``values`` are its scaled keys).
     targets : tuple of TargetMode
         Measured modes (Hz, damping fraction, type, shape).
     params : tuple of str, optional

@@ -282,7 +282,8 @@ def test_identify_json_targets(tmp_path: Path) -> None:
     targets = read_targets(path)
     assert [t.frequency_hz for t in targets] == [76.0, 136.0]
     assert targets[0].shape == {"test.ring.u": 1 + 0j, "acc_ring": 0.2 - 0.1j}
-    assert targets[1].type == "R" and targets[0].type is None
+    assert targets[1].type == "R"
+    assert targets[0].type is None
     doc["modes"][0]["shape"]["acc_ring"] = [0.2]  # type: ignore[index]
     path.write_text(__import__("json").dumps(doc))
     with pytest.raises(ConfigError, match=r"modes\[0\].shape.acc_ring: expected \[re, im\]"):
@@ -307,7 +308,10 @@ def test_calibration_pairs_by_mac_when_targets_carry_shapes() -> None:
             m.frequency_hz,
             None,
             None,
-            {name: complex(v) for name, v in zip(asm.dof_names, asm.T @ m.shapes[:, 0])},
+            {
+                name: complex(v)
+                for name, v in zip(asm.dof_names, asm.T @ m.shapes[:, 0], strict=True)
+            },
         )
         for m in _modes(perturbed).modes  # a pair's first vector: MAC spans the model's pair
     )
