@@ -28,6 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--params", default=None, help="comma-separated parameter groups (default: by sensitivity)"
     )
     p.add_argument("--bounds", default=None, help="LOW,HIGH bounds of every scale (default 0.1,10)")
+    p.add_argument(
+        "--starts", type=int, default=1, help="local fits from random starts (default 1: nominal)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--report", default=None, help="fit report JSON (default: OUT + .report.json)")
     p.add_argument("--json", action="store_true", help="print the fit report as JSON")
     p.set_defaults(func=run)
@@ -52,7 +56,8 @@ def _provenance(config: str, targets: str, result_json: dict[str, Any]) -> str:
         f"# scales {scales}; mean frequency error "
         f"{100 * result_json['mean_frequency_error_before']:.2f} % -> "
         f"{100 * result_json['mean_frequency_error_after']:.2f} % "
-        f"({len(result_json['modes'])} modes, pairing by {result_json['pairing']}).\n"
+        f"({len(result_json['modes'])} modes, pairing by {result_json['pairing']}, "
+        f"{result_json['starts']} start(s)).\n"
     )
 
 
@@ -68,7 +73,11 @@ def run(args: argparse.Namespace) -> int:
     params = None
     if args.params:
         params = tuple(p.strip() for p in args.params.split(",") if p.strip())
-    result = calibrate(raw, targets, params, bounds=_bounds(args.bounds))
+    if args.starts < 1:
+        raise ConfigError("--starts", f"must be ≥ 1, got {args.starts}")
+    result = calibrate(
+        raw, targets, params, bounds=_bounds(args.bounds), starts=args.starts, seed=args.seed
+    )
     report = result.to_json_dict()
     text = Path(args.config).read_text(encoding="utf-8")
     out_text = _provenance(args.config, args.targets, report) + set_values(

@@ -293,6 +293,7 @@ class Calibration:
     pairing: str
     status: str
     unidentified: tuple[str, ...] = ()
+    starts: int = 1
 
     @property
     def mean_error_before(self) -> float:
@@ -317,6 +318,7 @@ class Calibration:
             "status": self.status,
             "pairing": self.pairing,
             "unidentified": list(self.unidentified),
+            "starts": self.starts,
             "mean_frequency_error_before": self.mean_error_before,
             "mean_frequency_error_after": self.mean_error_after,
             "parameters": {
@@ -397,6 +399,33 @@ def _damping(
     }
 
 
+def _multistart(
+    problem: _Problem, n: int, log_bounds: tuple[float, float], starts: int, seed: int
+) -> Any:
+    """Best ``least_squares`` solution from the nominal point and ``starts − 1`` random ones.
+
+    Re-pairing makes the cost piecewise smooth with many local minima when the model is far
+    from the targets; log-uniform random starts inside the bounds (seeded) explore them.
+    """
+    rng = np.random.default_rng(seed)
+    x0s = [np.zeros(n)] + [rng.uniform(*log_bounds, n) for _ in range(max(starts, 1) - 1)]
+    best = None
+    for x0 in x0s:
+        sol = least_squares(
+            lambda x: problem.residual_and_jac(x)[0],
+            x0,
+            jac=lambda x: problem.residual_and_jac(x)[1],
+            bounds=log_bounds,
+            method="trf",
+            xtol=1e-12,
+            ftol=1e-12,
+            gtol=1e-12,
+        )
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return best
+
+
 def calibrate(
     raw: dict[str, Any],
     targets: tuple[TargetMode, ...],
@@ -404,6 +433,8 @@ def calibrate(
     *,
     bounds: tuple[float, float] = DEFAULT_BOUNDS,
     max_params: int = 4,
+    starts: int = 1,
+    seed: int = 0,
 ) -> Calibration:
     """Fit stiffness scales and Rayleigh damping of the config ``raw`` to ``targets``.
 
@@ -420,6 +451,11 @@ def calibrate(
         Lower and upper bound of every scale.
     max_params : int
         Most groups the automatic choice takes.
+    starts : int
+        Local fits: from the nominal scales, plus ``starts − 1`` seeded log-uniform random
+        points inside the bounds; the lowest cost wins.
+    seed : int
+        Seed of the random starts.
 
     Returns
     -------
@@ -463,16 +499,7 @@ def calibrate(
             problem = _Problem(lin, targets, keys, rows)
         before = problem.modes(np.ones(len(groups)))
         idx_before = problem.pair(before)
-        sol = least_squares(
-            lambda x: problem.residual_and_jac(x)[0],
-            np.zeros(len(groups)),
-            jac=lambda x: problem.residual_and_jac(x)[1],
-            bounds=(math.log(lo), math.log(hi)),
-            method="trf",
-            xtol=1e-12,
-            ftol=1e-12,
-            gtol=1e-12,
-        )
+        sol = _multistart(problem, len(groups), (math.log(lo), math.log(hi)), starts, seed)
         scales = np.exp(sol.x)
         after = problem.modes(scales)
         idx_after = problem.pair(after)
@@ -509,6 +536,7 @@ def calibrate(
         pairing="type + MAC" if len(keys) >= 2 else "type + frequency",
         status=str(sol.message),
         unidentified=blind,
+        starts=max(starts, 1),
     )
 
 

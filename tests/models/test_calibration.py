@@ -59,12 +59,14 @@ def _modes(raw: dict[str, Any]):  # type: ignore[no-untyped-def]
     return modes_of(assemble(model_params(config_from_dict(raw))))
 
 
-def test_recovers_a_known_perturbation() -> None:
+@pytest.mark.parametrize("starts", [1, 3])
+def test_recovers_a_known_perturbation(starts: int) -> None:
     raw = _single_set_raw()
     truth = {"sun_mesh": 1.25, "bearing": 0.8, "planet_bearing": 1.4}
     modes = _modes(_perturbed(raw, truth)).modes
     targets = tuple(TargetMode(m.frequency_hz, None, m.type) for m in modes)
-    result = calibrate(raw, targets, tuple(truth))
+    result = calibrate(raw, targets, tuple(truth), starts=starts)
+    assert result.starts == starts
     for group, scale in truth.items():
         assert result.scales[group] == pytest.approx(scale, rel=1e-3)
     assert result.mean_error_before > 0.02  # the perturbation is visible
@@ -172,11 +174,11 @@ def test_published_config_reproduces_table_2_7_within_3_percent() -> None:
 def test_calibrated_config_against_table_3_1() -> None:
     errors = type_matched_errors(_bench_modes(CALIBRATED), BENCH_MEASURED_MODES)
     assert len(errors) == 20
-    assert np.mean(errors) == pytest.approx(0.0602, abs=5e-4)  # documented in the config
+    assert np.mean(errors) == pytest.approx(0.0431, abs=5e-4)  # documented in the config
 
 
 @pytest.mark.xfail(
-    strict=True, reason="best typed fit is 6.0 % (configs/cantabria_b2b_calibrated.toml)"
+    strict=True, reason="best typed fit is 4.3 % (configs/cantabria_b2b_calibrated.toml)"
 )
 def test_calibrated_config_meets_2_percent() -> None:
     assert np.mean(type_matched_errors(_bench_modes(CALIBRATED), BENCH_MEASURED_MODES)) <= 0.02
