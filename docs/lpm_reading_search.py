@@ -12,10 +12,10 @@ from dataclasses import replace
 import numpy as np
 
 from epicycle.config import load_config
-from epicycle.models.assembly import assemble
-from epicycle.models.modal import modes_of
-from epicycle.models.params import model_params
-from epicycle.models.study_modes import STUDY_MODEL_MODES, type_matched_errors
+from epicycle.models.lpm.assembly import assemble
+from epicycle.models.lpm.modal import modes_of
+from epicycle.models.lpm.params import model_params
+from epicycle.models.lpm.study_modes import STUDY_MODEL_MODES, type_matched_errors
 
 
 def type_matched_error(modes: list[tuple[float, str]]) -> tuple[float, float, int]:

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _bounds(text: str | None) -> tuple[float, float]:
-    from epicycle.models.calibration import DEFAULT_BOUNDS
+    from epicycle.models.lpm.calibration import DEFAULT_BOUNDS
 
     if text is None:
         return DEFAULT_BOUNDS
@@ -63,9 +63,9 @@ def _provenance(config: str, targets: str, result_json: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Fit, write the calibrated config and the report, print a summary."""
-    from epicycle.models.calibration import calibrate
-    from epicycle.models.modal_targets import read_targets
-    from epicycle.models.toml_edit import set_values
+    from epicycle.models.lpm.calibration import calibrate
+    from epicycle.models.lpm.modal_targets import read_targets
+    from epicycle.models.lpm.toml_edit import set_values
 
     load_config(args.config)  # validate first: errors name the config file
     raw = read_toml(args.config, "config")

@@ -5,5 +5,8 @@ code path for every variant (:mod:`.assembly`), time-varying mesh stiffness and 
 protocol (:mod:`.mesh`, :mod:`.stiffness_grid`), stiffness-drop defects (:mod:`.defects`,
 :mod:`.physical_defects`), the built model and nominal motion (:mod:`.lpm_model`), the elastic
 response (:mod:`.response`), free vibration (:mod:`.modal`), the simulated recording
-(:mod:`.simulate`, ``epicycle.models.simulate``) and its channels (:mod:`.channels`).
+(:mod:`.simulate`, ``epicycle.models.simulate``) and its channels (:mod:`.channels`);
+calibration to measured modes (:mod:`.calibration`, with targets and pairing in
+:mod:`.modal_targets`, the study's modal tables in :mod:`.study_modes` and the comment-keeping
+TOML writer in :mod:`.toml_edit`).
 """

@@ -8,7 +8,7 @@ K(s) = K_rest + Σ s_g·K_g, so the matrices are assembled once. The fit is a bo
 r_j = ln(f_model,j / f_target,j), with the analytic eigenvalue sensitivities of M-normalised
 modes (Fox & Kapoor 1968, AIAA J. 6): ∂λ/∂x_g = s_g·φᵀK_gφ (averaged over a degenerate
 eigenspace), ∂ln f/∂x_g = (∂λ/∂x_g)/(2λ). Modes are re-paired at every evaluation
-(:func:`~epicycle.models.modal_targets.pair_modes`: type, then MAC or frequency).
+(:func:`~epicycle.models.lpm.modal_targets.pair_modes`: type, then MAC or frequency).
 
 Without ``params`` the groups are chosen by sensitivity: columns of the normalised sensitivity
 matrix are taken in the order of a column-pivoted QR (Golub & Van Loan 2013, §5.4.2) while the
@@ -33,11 +33,11 @@ from scipy.optimize import least_squares, nnls
 
 from epicycle.config import config_from_dict
 from epicycle.errors import ConfigError
-from epicycle.models.assembly import Assembly, assemble
-from epicycle.models.integrate import small_blas
-from epicycle.models.modal import Modes, modes_of
-from epicycle.models.modal_targets import TargetMode, mac_matrix, pair_modes
-from epicycle.models.params import model_params
+from epicycle.models.lpm.assembly import Assembly, assemble
+from epicycle.models.lpm.modal import Modes, modes_of
+from epicycle.models.lpm.modal_targets import TargetMode, mac_matrix, pair_modes
+from epicycle.models.lpm.params import model_params
+from epicycle.models.solver.integrate import small_blas
 
 FloatArray = NDArray[np.float64]
 MAX_CONDITION = 1e3

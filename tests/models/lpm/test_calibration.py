@@ -12,25 +12,25 @@ import pytest
 from epicycle.apps.cli import main
 from epicycle.config import config_from_dict, load_config, read_toml
 from epicycle.errors import ConfigError
-from epicycle.models.assembly import assemble
-from epicycle.models.calibration import (
+from epicycle.models.lpm.assembly import assemble
+from epicycle.models.lpm.calibration import (
     _Problem,
     calibrate,
     fit_rayleigh,
     linear_stiffness,
     scaled_values,
 )
-from epicycle.models.modal import modal, modes_of
-from epicycle.models.modal_targets import TargetMode, mac_matrix, pair_modes, read_targets
-from epicycle.models.params import model_params
-from epicycle.models.study_modes import (
+from epicycle.models.lpm.modal import modal, modes_of
+from epicycle.models.lpm.modal_targets import TargetMode, mac_matrix, pair_modes, read_targets
+from epicycle.models.lpm.params import model_params
+from epicycle.models.lpm.study_modes import (
     BENCH_MEASURED_MODES,
     STUDY_MODEL_MODES,
     type_matched_errors,
 )
-from epicycle.models.toml_edit import set_values
+from epicycle.models.lpm.toml_edit import set_values
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 BENCH = CONFIGS / "cantabria_b2b.toml"
 CALIBRATED = CONFIGS / "cantabria_b2b_calibrated.toml"
 HAMMER = CONFIGS / "cantabria_b2b_hammer_modes.csv"
