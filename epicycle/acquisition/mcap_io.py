@@ -208,6 +208,7 @@ class BlockWriter:
         self._writer.add_metadata("epicycle", info)
         if gearbox is not None:
             self._writer.add_metadata("gearbox", {"config": json.dumps(dict(gearbox))})
+        self._json_topics: dict[str, int] = {}
         self._closed = False
 
     def write_block(self, block: Recording, seq: int, publish_time_ns: int | None = None) -> None:
@@ -241,6 +242,19 @@ class BlockWriter:
             publish_time=publish,
             sequence=seq,
         )
+
+    def write_json(self, topic: str, log_time_ns: int, payload: Mapping[str, Any]) -> None:
+        """Append a JSON message on ``topic`` (schemaless; block readers skip such topics)."""
+        cid = self._json_topics.get(topic)
+        if cid is None:
+            cid = self._writer.register_channel(topic, "json", 0, {})
+            self._json_topics[topic] = cid
+        data = json.dumps(dict(payload), default=_json_default, allow_nan=True).encode()
+        self._writer.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns)
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """A file-level Metadata record (e.g. the config and baseline hashes of a capture)."""
+        self._writer.add_metadata(name, dict(data))
 
     def close(self) -> None:
         """Finish the file (summary, indexes); idempotent."""

@@ -29,6 +29,9 @@ SUBCOMMANDS = (
     "epicycle.apps.evaluate_cmd",
     "epicycle.apps.diagnose_cmd",
     "epicycle.apps.demo",
+    "epicycle.apps.monitor.cmd",
+    "epicycle.apps.events_cmd",
+    "epicycle.apps.ack_cmd",
 )
 
 

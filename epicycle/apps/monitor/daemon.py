@@ -1,0 +1,517 @@
+"""``epicycle monitor``: wiring of source → processing → store, publishers, recorder, HTTP.
+
+Threads joined by bounded queues (research/daemon-viewer.md §5.1): the source thread
+(:mod:`.source`), processing in the calling thread (:mod:`.processing`; signals arrive
+here), and the store thread, which commits each window's events with the checkpoint in one
+SQLite transaction (:mod:`.store`) *before* waking the publishers (:mod:`.publish`). The
+recorder and any viewer are consumers behind drop-counting queues (:mod:`.hooks`) and can
+never block processing. A finite source ends the run: drain, persist, exit 0; SIGTERM/SIGINT
+stop the source, process what was queued, persist and exit 0 without flushing the partial
+window, so a restart on the same database and source resumes exactly.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import queue
+import signal
+import threading
+import time
+import urllib.parse
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from epicycle import __version__
+from epicycle.apps.monitor import store
+from epicycle.apps.monitor.events import Event, file_hash
+from epicycle.apps.monitor.hooks import DropQueue
+from epicycle.apps.monitor.http import HttpServer, Metrics, health_doc
+from epicycle.apps.monitor.ops import rss_bytes, sd_notify, watchdog_interval_s
+from epicycle.apps.monitor.processing import Processor, ProcessorSettings, Step
+from epicycle.apps.monitor.publish import JsonlPublisher, MqttPublisher, Publisher
+from epicycle.apps.monitor.recorder import Recorder, RecordSettings
+from epicycle.apps.monitor.source import Item, SourceReader, is_live
+from epicycle.errors import EpicycleError
+
+log = logging.getLogger("epicycle.monitor")
+
+RAISED = ("alert_raised", "alarm_raised")
+
+
+@dataclass
+class MonitorOptions:
+    """Everything ``epicycle monitor`` is told (CLI flags; see the README section)."""
+
+    source: str
+    config: Path
+    events: Path
+    baseline: Path | None = None
+    rules: Path | None = None
+    record: RecordSettings | None = None
+    http: str | None = None
+    mqtt: str | None = None
+    machine: str = "gearbox"
+    jsonl: Path | None = None
+    window_revs: int | None = None
+    hop_revs: int | None = None
+    stall_s: float = 10.0
+    queue_blocks: int = 64
+    install_signals: bool = True
+    consumers: list[DropQueue] = field(default_factory=list)
+
+
+@dataclass
+class RunSummary:
+    """What a run did (returned to the CLI, tests and the benchmark)."""
+
+    blocks: int = 0
+    windows: int = 0
+    events: int = 0
+    stream_s: float = 0.0
+    elapsed_s: float = 0.0
+    latencies_s: list[float] = field(default_factory=list)
+    peak_rss_bytes: int = 0
+    resumed_from: int = 0
+    http_port: int | None = None
+
+
+def source_identity(uri: str) -> str:
+    """The source's identity in event ids: the URI without pacing, its file path resolved."""
+    parts = urllib.parse.urlsplit(uri)
+    params = [
+        (k, v) for k, v in urllib.parse.parse_qsl(parts.query) if k not in ("rate", "idle", "poll")
+    ]
+    target = urllib.parse.unquote(parts.netloc + parts.path)
+    if parts.scheme in ("replay", "mcap"):
+        target = str(Path(target).resolve())
+    return f"{parts.scheme}://{target}?{urllib.parse.urlencode(sorted(params))}"
+
+
+class _StoreThread(threading.Thread):
+    """Commits steps in order, then wakes publishers; relays pending acknowledgements."""
+
+    def __init__(
+        self, db: Path, info: store.RunInfo, metrics: Metrics, publishers: list[Publisher]
+    ):
+        super().__init__(name="store", daemon=True)
+        self.q: queue.Queue[Any] = queue.Queue(maxsize=64)
+        self.db, self.info, self.metrics, self.publishers = db, info, metrics, publishers
+        self.acks: collections.deque[tuple[int, dict[str, Any] | None, str]] = collections.deque()
+        self.db_ok = True
+        self.error: BaseException | None = None
+        self._seen_acks: set[int] = set()
+        self.latencies: list[float] = []
+
+    def run(self) -> None:
+        con = store.connect(self.db)
+        try:
+            while True:
+                try:
+                    entry = self.q.get(timeout=0.5)
+                except queue.Empty:
+                    self._relay_acks(con)
+                    continue
+                if entry is None:
+                    break
+                step, arrival, levels = entry
+                self._commit(con, step, arrival, levels)
+                self._relay_acks(con)
+            store.checkpoint_wal(con)
+        finally:
+            con.close()
+
+    def _commit(self, con: Any, step: Step, arrival: float | None, levels: dict[str, str]) -> None:
+        for attempt in range(5):
+            try:
+                store.commit(con, step.events, self.info, step.checkpoint, step.acks_applied)
+                self.db_ok = True
+                break
+            except Exception as err:  # disk full, locked: report, retry, never drop silently
+                self.db_ok = False
+                log.error("database error (attempt %d): %s", attempt + 1, err)
+                time.sleep(0.2 * (attempt + 1))
+        else:
+            self.error = EpicycleError(f"{self.db}: cannot commit events after 5 attempts")
+            return
+        for ev in step.events:
+            if ev.kind in ("capture_saved", "capture_deleted"):
+                self._capture_row(con, ev)
+        if arrival is not None and step.rows:
+            lat = time.perf_counter() - arrival
+            self.metrics.observe_latency(lat)
+            self.latencies.append(lat)
+        for ev in step.events:
+            self.metrics.inc(self.metrics.events, stream=ev.stream, kind=ev.kind)
+        self.metrics.inc(self.metrics.windows, step.windows_judged, result="judged")
+        self.metrics.inc(self.metrics.windows, step.windows_gated, result="gated")
+        for p in self.publishers:
+            if isinstance(p, MqttPublisher):
+                p.set_state(levels)
+            p.wake.set()
+
+    def _capture_row(self, con: Any, ev: Event) -> None:
+        p = ev.payload
+        cid = str(p.get("capture_id", ""))
+        if ev.kind == "capture_saved":
+            store.add_capture(
+                con,
+                cid,
+                str(p.get("path")),
+                float(p.get("t0_s", 0)),
+                float(p.get("t1_s", 0)),
+                str(p.get("reason", "")),
+                int(p.get("bytes", 0)),
+            )
+        else:
+            store.mark_capture_deleted(con, cid)
+
+    def _relay_acks(self, con: Any) -> None:
+        for ack in store.pending_acks(con):
+            if ack["id"] in self._seen_acks:
+                continue
+            self._seen_acks.add(ack["id"])
+            self.acks.append((ack["id"], store.event_by_id(con, ack["event_id"]), ack["by"] or ""))
+
+
+def _load(opts: MonitorOptions) -> tuple[Any, Any, Any]:
+    from epicycle.config import load_config
+    from epicycle.rules import load_baseline, load_rules
+
+    cfg = load_config(opts.config)
+    base = load_baseline(opts.baseline) if opts.baseline is not None else None
+    rules = load_rules(opts.rules)
+    return cfg, base, rules
+
+
+def _settings(cfg: Any, base: Any, opts: MonitorOptions) -> ProcessorSettings:
+    from epicycle.pipeline.streaming import StreamSettings
+    from epicycle.pipeline.windows import default_window_revs
+
+    revs = opts.window_revs
+    if revs is None and base is not None:
+        revs = dict(base.extractor).get("window_revs")
+    if revs is None:
+        revs = default_window_revs(cfg)
+    return ProcessorSettings(StreamSettings(int(revs), opts.hop_revs))
+
+
+def run_monitor(opts: MonitorOptions) -> RunSummary:
+    """Run the daemon until its source ends or a signal stops it (module docstring)."""
+    from epicycle.rules.stream_judge import StreamJudge
+
+    started = time.perf_counter()
+    cfg, base, rules = _load(opts)
+    if cfg.gearbox is None:
+        raise EpicycleError(f"{opts.config}: the monitor needs a [gearbox] section")
+    info = store.RunInfo(
+        file_hash(str(opts.config)),
+        file_hash(str(opts.baseline) if opts.baseline else None),
+        __version__,
+    )
+    sid = source_identity(opts.source)
+    live = is_live(opts.source)
+    con = store.connect(opts.events)
+    proc = Processor(cfg, StreamJudge(rules, base), _settings(cfg, base, opts), opts.machine, sid)
+    cp = store.load_checkpoint(con, sid)
+    summary = RunSummary()
+    if cp is not None:
+        proc.restore(cp, stream_state=not live)
+        summary.resumed_from = 0 if live else cp.position
+    proc.runs += 1
+    metrics = Metrics.create(enabled=opts.http is not None or _has_prometheus())
+
+    publishers: list[Publisher] = [
+        JsonlPublisher(opts.events, opts.jsonl or opts.events.with_suffix(".jsonl"), metrics)
+    ]
+    if opts.mqtt:
+        publishers.append(MqttPublisher(opts.events, opts.mqtt, opts.machine, metrics))
+    writer = _StoreThread(opts.events, info, metrics, publishers)
+    inbox: collections.deque[Event] = collections.deque()
+
+    def emit(kind: str, capture_id: str, payload: dict[str, Any]) -> None:
+        inbox.append(proc.system(kind, 0, {"capture_id": capture_id, **payload}, a=capture_id))
+
+    recorder = None
+    if opts.record is not None:
+        meta = {
+            "config_hash": info.config_hash,
+            "baseline_hash": info.baseline_hash,
+            "code_version": __version__,
+            "source": opts.source,
+        }
+        recorder = Recorder(opts.record, sid_tag(sid), meta, emit)
+    consumers = list(opts.consumers) + ([recorder.queue] if recorder else [])
+
+    in_q: queue.Queue[Item] = queue.Queue(maxsize=opts.queue_blocks)
+    reader = SourceReader(opts.source, cfg, in_q, skip=0 if live else proc.position)
+    stopping = threading.Event()
+    finished = threading.Event()
+
+    def health() -> dict[str, Any]:
+        return health_doc(
+            last_block_wall=reader.last_block_wall,
+            stall_s=opts.stall_s,
+            lag_s=reader.lag_s,
+            backlog=sum(p.backlog for p in publishers),
+            db_ok=writer.db_ok,
+            source=opts.source,
+            finished=finished.is_set(),
+        )
+
+    server = HttpServer(opts.http, metrics, health) if opts.http else None
+    summary.http_port = server.port if server else None
+    old_handlers = _install_signals(stopping, reader) if opts.install_signals else {}
+
+    start_ev = proc.system(
+        "daemon_start",
+        proc.runs,
+        {
+            "config": str(opts.config),
+            "config_hash": info.config_hash,
+            "baseline_hash": info.baseline_hash,
+            "code_version": __version__,
+            "source": opts.source,
+            "resumed_from_block": summary.resumed_from,
+            "pid_run": proc.runs,
+        },
+        a=proc.position,
+    )
+    if live and cp is not None:
+        start_ev.payload["stream_gap"] = "live source restarted: data while down is lost"
+    for p in publishers:
+        p.start()
+    writer.start()
+    if recorder:
+        recorder.start()
+    if server:
+        server.start()
+    first = Step(events=[start_ev], checkpoint=proc.checkpoint())
+    _apply_acks(proc, con, first)
+    writer.q.put((first, None, proc.state_levels()))
+    reader.start()
+    con.close()
+
+    wd = watchdog_interval_s()
+    last_wd = time.monotonic()
+    ready = False
+    error: str | None = None
+    peak = 0
+    try:
+        while True:
+            try:
+                item = in_q.get(timeout=min(wd or 0.5, 0.5))
+            except queue.Empty:
+                item = None
+            if wd and time.monotonic() - last_wd > wd:
+                sd_notify("WATCHDOG=1")
+                last_wd = time.monotonic()
+            metrics.set(metrics.queue_depth, in_q.qsize(), queue="source")
+            metrics.set(metrics.queue_depth, writer.q.qsize(), queue="store")
+            if writer.error is not None:
+                raise writer.error
+            if item is None:
+                continue
+            if item.kind == "block" and item.block is not None:
+                step = _block_step(proc, item, reader, inbox, writer, summary)
+                writer.q.put((step, item.arrival, proc.state_levels()))
+                for c in consumers:
+                    c.offer(("block", item.block))
+                    for row in step.rows:
+                        c.offer(("window", row, [_ev_dict(e) for e in step.events]))
+                metrics.inc(metrics.blocks)
+                metrics.set(metrics.frames_lost, reader.health.lost_frames)
+                metrics.set(metrics.decode_errors, reader.health.decode_errors)
+                for c in consumers:
+                    metrics.set(metrics.dropped, c.dropped, consumer=c.name)
+                if not ready:
+                    sd_notify("READY=1\nSTATUS=monitoring " + opts.source)
+                    ready = True
+                if summary.blocks % 64 == 0:
+                    rss = rss_bytes()
+                    peak = max(peak, rss)
+                    metrics.set(metrics.rss, rss)
+            elif item.kind == "system":
+                kind = str(item.info.pop("kind"))
+                ev = proc.system(
+                    kind, proc.position * 1000 + int(item.info.get("attempt", 0)), item.info
+                )
+                writer.q.put((Step(events=[ev]), None, proc.state_levels()))
+            elif item.kind == "error":
+                error = str(item.info.get("error"))
+                break
+            elif item.kind == "end":
+                if not stopping.is_set():
+                    step = proc.finish()
+                    summary.windows += len(step.rows)
+                    writer.q.put((step, time.perf_counter(), proc.state_levels()))
+                    for c in consumers:
+                        for row in step.rows:
+                            c.offer(("window", row, [_ev_dict(e) for e in step.events]))
+                break
+    finally:
+        finished.set()
+        sd_notify("STOPPING=1")
+        reader.stop()
+        for c in opts.consumers:
+            c.close()
+        if recorder:
+            recorder.stop()
+            recorder.join(timeout=60)
+        stop_ev = proc.system(
+            "daemon_stop",
+            proc.runs,
+            {
+                "reason": "error" if error else ("signal" if stopping.is_set() else "source ended"),
+                "blocks": summary.blocks,
+                "windows": summary.windows,
+                "peak_rss_bytes": max(peak, rss_bytes()),
+            },
+            a=proc.position,
+        )
+        final = Step(events=[*_drain(inbox), stop_ev], checkpoint=proc.checkpoint())
+        writer.q.put((final, None, proc.state_levels()))
+        writer.q.put(None)
+        writer.join(timeout=60)
+        for p in publishers:
+            p.stop()
+        for p in publishers:
+            p.join(timeout=10)
+        if server:
+            server.stop()
+        for sig, h in old_handlers.items():
+            signal.signal(sig, h)
+    if error:
+        raise EpicycleError(f"{opts.source}: {error}")
+    if writer.error is not None:
+        raise writer.error
+    summary.elapsed_s = time.perf_counter() - started
+    summary.latencies_s = writer.latencies
+    summary.peak_rss_bytes = max(peak, rss_bytes())
+    return summary
+
+
+def _block_step(
+    proc: Processor,
+    item: Item,
+    reader: SourceReader,
+    inbox: collections.deque[Event],
+    writer: _StoreThread,
+    summary: RunSummary,
+) -> Step:
+    block = item.block
+    assert block is not None
+    extra = _drain(inbox)
+    if item.skipped:
+        span = item.skipped_span or (0.0, 0.0)
+        extra.append(
+            proc.system(
+                "windows_skipped",
+                item.position,
+                {
+                    "blocks_skipped": item.skipped,
+                    "from_s": span[0],
+                    "to_s": span[1],
+                    "reason": "processing behind the live source",
+                },
+                t_s=span[0],
+                value=float(item.skipped),
+            )
+        )
+    lost = proc.frames_lost_event(reader.health.lost_frames, item.position)
+    if lost is not None:
+        extra.append(lost)
+    step = proc.push(block, item.position, extra)
+    _apply_writer_acks(proc, writer, step)
+    summary.blocks += 1
+    summary.windows += len(step.rows)
+    chans = list(block.channels.values())
+    if chans:
+        summary.stream_s = max(summary.stream_s, max(c.t0_s + c.duration_s for c in chans))
+    if step.events and step.checkpoint is None:
+        step.checkpoint = proc.checkpoint()
+    return step
+
+
+def _apply_acks(proc: Processor, con: Any, step: Step) -> None:
+    for ack in store.pending_acks(con):
+        _one_ack(proc, step, ack["id"], store.event_by_id(con, ack["event_id"]), ack["by"] or "")
+
+
+def _apply_writer_acks(proc: Processor, writer: _StoreThread, step: Step) -> None:
+    while writer.acks:
+        ack_id, event, by = writer.acks.popleft()
+        if ack_id in step.acks_applied:
+            continue
+        _one_ack(proc, step, ack_id, event, by)
+        if step.checkpoint is None:
+            step.checkpoint = proc.checkpoint()
+
+
+def _one_ack(
+    proc: Processor, step: Step, ack_id: int, event: dict[str, Any] | None, by: str
+) -> None:
+    step.acks_applied.append(ack_id)
+    if event is None or event["kind"] not in RAISED:
+        step.events.append(
+            proc.system(
+                "ack_rejected",
+                ack_id,
+                {
+                    "reason": "not a raised alert/alarm event",
+                    "event": None if event is None else event["event_id"],
+                },
+            )
+        )
+        return
+    step.events.extend(proc.acknowledge(ack_id, event, by))
+
+
+def _drain(inbox: collections.deque[Event]) -> list[Event]:
+    out = []
+    while inbox:
+        out.append(inbox.popleft())
+    return out
+
+
+def _ev_dict(e: Event) -> dict[str, Any]:
+    return {
+        "id": e.id,
+        "stream": e.stream,
+        "kind": e.kind,
+        "rule": e.rule,
+        "level": e.level,
+        "component": e.component,
+        "planet": e.planet,
+        "indicator": e.indicator,
+        "value": e.value,
+        "threshold": e.threshold,
+        "window": e.window,
+    }
+
+
+def sid_tag(sid: str) -> str:
+    """Short hash of a source identity (capture file names)."""
+    import hashlib
+
+    return hashlib.sha256(sid.encode()).hexdigest()[:8]
+
+
+def _has_prometheus() -> bool:
+    try:
+        import prometheus_client  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _install_signals(stopping: threading.Event, reader: SourceReader) -> dict[int, Any]:
+    def handler(signum: int, frame: Any) -> None:
+        log.info("signal %d: draining and stopping", signum)
+        stopping.set()
+        reader.stop()
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}

@@ -1,0 +1,362 @@
+"""The processing step of the monitor: blocks → windows → decisions → events + checkpoint.
+
+One :class:`Processor` owns the stream's state: the :class:`IndicatorStream` (windows of whole
+carrier revolutions, pipeline state carried across blocks), the :class:`SensorWatch`, the
+rules' :class:`StreamJudge` and the window counter. :meth:`Processor.push` turns one block into
+a :class:`Step` — the events it caused and, when anything happened, the checkpoint to store
+*in the same transaction* — so the daemon, a test and the benchmark drive the same code.
+Event ids come from :func:`~epicycle.apps.monitor.events.event_id` over the source identity,
+the window and the transition, so a resumed run re-creates the same ids.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from epicycle.apps.monitor.checkpoint import (
+    pack_arrays,
+    stream_state_from,
+    stream_state_parts,
+    unpack_arrays,
+)
+from epicycle.apps.monitor.events import LEVELS, Event, event_id
+from epicycle.apps.monitor.sensors import SensorChange, SensorWatch
+from epicycle.apps.monitor.store import Checkpoint
+from epicycle.config import GearboxConfig
+from epicycle.core import Recording
+from epicycle.errors import EpicycleError
+from epicycle.pipeline.streaming import IndicatorStream, StreamSettings
+from epicycle.rules.stream_judge import StreamJudge, Transition
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Step:
+    """What one block produced."""
+
+    events: list[Event] = field(default_factory=list)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    checkpoint: Checkpoint | None = None
+    acks_applied: list[int] = field(default_factory=list)
+    windows_judged: int = 0
+    windows_gated: int = 0
+
+
+@dataclass(frozen=True)
+class ProcessorSettings:
+    """Processing settings (windows, sensor chunks, gaps, speed-quality floor)."""
+
+    window: StreamSettings
+    sensor_chunk_s: float = 1.0
+    max_gap_s: float = 10.0
+    speed_quality_min: float = 0.5
+
+
+class Processor:
+    """Stream state, decisions and event creation (module docstring).
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        Gearbox configuration.
+    judge : StreamJudge
+        Rules (with their baseline).
+    settings : ProcessorSettings
+        Window and check settings.
+    machine, source_id : str
+        Parts of every event id.
+    """
+
+    def __init__(
+        self,
+        cfg: GearboxConfig,
+        judge: StreamJudge,
+        settings: ProcessorSettings,
+        machine: str,
+        source_id: str,
+    ) -> None:
+        self.cfg = cfg
+        self.judge = judge
+        self.settings = settings
+        self.machine = machine
+        self.source_id = source_id
+        self.stream = IndicatorStream(cfg, settings.window)
+        self.sensors = SensorWatch(cfg, settings.sensor_chunk_s)
+        self.window = 0
+        self.position = 0
+        self.runs = 0
+        self.last_end_s: float | None = None
+        self.speed_low = False
+        self.frames_lost = 0
+        self.t0_s: float | None = None
+
+    # ------------------------------------------------------------------ ids and events
+
+    def _id(self, key: str, index: int, a: object = "", b: object = "") -> str:
+        return event_id(self.machine, self.source_id, key, index, a, b)
+
+    def _stream_time(self, t_s: float | None) -> float | None:
+        if t_s is None or self.t0_s is None:
+            return None
+        return float(t_s) - self.t0_s
+
+    def system(
+        self,
+        kind: str,
+        key_index: int,
+        payload: dict[str, Any] | None = None,
+        *,
+        a: object = "",
+        b: object = "",
+        t_s: float | None = None,
+        component: str | None = None,
+        indicator: str | None = None,
+        value: float | None = None,
+        threshold: float | None = None,
+    ) -> Event:
+        """A system-stream event with a deterministic id."""
+        return Event(
+            self._id(kind, key_index, a, b),
+            "system",
+            kind,
+            window=self.window,
+            stream_time_s=self._stream_time(t_s),
+            component=component,
+            indicator=indicator,
+            value=value,
+            threshold=threshold,
+            payload=dict(payload or {}),
+        )
+
+    def _machine_event(self, tr: Transition, row: dict[str, Any]) -> Event:
+        level = LEVELS[tr.to_level]
+        payload: dict[str, Any] = {"from": LEVELS[tr.from_level], "rule_name": self._rule_name(tr)}
+        if tr.reason:
+            payload["reason"] = tr.reason
+        return Event(
+            self._id(f"{tr.kind}:{tr.group}", self.window, tr.from_level, tr.to_level),
+            "machine",
+            tr.kind,
+            window=self.window,
+            stream_time_s=self._stream_time(float(row.get("t_end_s", math.nan))),
+            level=None if tr.kind == "not_judged" else level,
+            component=tr.component,
+            planet=tr.planet,
+            rule=tr.group,
+            indicator=tr.indicator,
+            value=tr.value if math.isfinite(tr.value) else None,
+            threshold=tr.threshold if math.isfinite(tr.threshold) else None,
+            payload=payload,
+        )
+
+    def _rule_name(self, tr: Transition) -> str:
+        groups = self.judge._groups or {}
+        return groups[tr.group].rule.name if tr.group in groups else ""
+
+    def _sensor_event(self, ch: SensorChange) -> Event:
+        return Event(
+            self._id(f"{ch.kind}:{ch.channel}:{ch.check}", ch.chunk),
+            "system",
+            ch.kind,
+            window=self.window,
+            stream_time_s=self._stream_time(ch.t_end_s),
+            component="sensor",
+            indicator=f"sensor:{ch.check}:{ch.channel}",
+            value=ch.value if math.isfinite(ch.value) else None,
+            threshold=ch.limit if math.isfinite(ch.limit) else None,
+            payload={"channel": ch.channel, "check": ch.check, "message": ch.message},
+        )
+
+    # ------------------------------------------------------------------ stepping
+
+    def push(self, block: Recording, position: int, extra: list[Event] | None = None) -> Step:
+        """Process block number ``position`` of the source (see the module docstring)."""
+        step = Step(events=list(extra or []))
+        self.position = position + 1
+        chans = list(block.channels.values())
+        if not chans:
+            return step
+        start = min(c.t0_s for c in chans)
+        end = max(c.t0_s + c.duration_s for c in chans)
+        if self.t0_s is None:
+            self.t0_s = start
+        fs = max(c.fs_hz for c in chans)
+        if self.last_end_s is not None and start > self.last_end_s + 0.5 / fs:
+            gap = start - self.last_end_s
+            step.events.append(
+                self.system(
+                    "stream_gap",
+                    position,
+                    {"gap_s": gap, "from_s": self.last_end_s},
+                    t_s=start,
+                    value=gap,
+                )
+            )
+            if gap > self.settings.max_gap_s:
+                # a long outage: start the windows afresh instead of buffering the hole
+                self.stream = IndicatorStream(self.cfg, self.settings.window)
+                self.sensors.reset_time()
+        self.last_end_s = end
+        for change in self.sensors.push(block):
+            step.events.append(self._sensor_event(change))
+        try:
+            rows = self.stream.push(block)
+        except EpicycleError as err:
+            log.warning("block %d rejected by the indicator stream: %s", position, err)
+            step.events.append(
+                self.system("block_rejected", position, {"error": str(err)}, t_s=start)
+            )
+            self.stream = IndicatorStream(self.cfg, self.settings.window)
+            rows = []
+        self._judge_rows(rows, step)
+        if step.events or step.rows:
+            step.checkpoint = self.checkpoint()
+        return step
+
+    def finish(self) -> Step:
+        """End of a finite source: the last windows and sensor chunk."""
+        step = Step()
+        for change in self.sensors.flush():
+            step.events.append(self._sensor_event(change))
+        try:
+            rows = self.stream.flush()
+        except EpicycleError as err:
+            log.warning("final windows rejected: %s", err)
+            rows = []
+        self._judge_rows(rows, step)
+        step.checkpoint = self.checkpoint()
+        return step
+
+    def _judge_rows(self, rows: list[dict[str, Any]], step: Step) -> None:
+        for row in rows:
+            t0, t1 = float(row.get("t_start_s", math.nan)), float(row.get("t_end_s", math.nan))
+            bad = self.sensors.bad_between(t0, t1)
+            self._speed_quality(row, step)
+            transitions = self.judge.step(row, bad, window=self.window)
+            gated = any(t.kind == "not_judged" for t in transitions) or bool(self.judge.gated)
+            step.windows_gated += int(gated)
+            step.windows_judged += int(not gated)
+            step.events.extend(self._machine_event(t, row) for t in transitions)
+            step.rows.append({"window": self.window, **row})
+            self.sensors.trim(t0 - self.settings.window.segment_s)
+            self.window += 1
+
+    def _speed_quality(self, row: dict[str, Any], step: Step) -> None:
+        q = float(row.get("speed_quality", math.nan))
+        low = not (np.isfinite(q) and q >= self.settings.speed_quality_min)
+        if low != self.speed_low:
+            self.speed_low = low
+            kind = "speed_quality_low" if low else "speed_quality_restored"
+            step.events.append(
+                self.system(
+                    kind,
+                    self.window,
+                    {"speed_quality": q},
+                    t_s=float(row.get("t_end_s", 0.0)),
+                    indicator="speed_quality",
+                    value=q if np.isfinite(q) else None,
+                    threshold=self.settings.speed_quality_min,
+                )
+            )
+
+    def frames_lost_event(self, lost_total: int, position: int) -> Event | None:
+        """A ``frames_lost`` event when the source's lost-frame counter rose."""
+        if lost_total <= self.frames_lost:
+            return None
+        new = lost_total - self.frames_lost
+        self.frames_lost = lost_total
+        return self.system(
+            "frames_lost", position, {"lost": new, "lost_total": lost_total}, value=float(new)
+        )
+
+    def acknowledge(self, ack_id: int, event: dict[str, Any], by: str) -> list[Event]:
+        """Apply an operator acknowledgement of a raised event (``events`` row)."""
+        group = str(event["rule"] or "")
+        before, after = self.judge.acknowledge(group)
+        out = [
+            Event(
+                self._id("acknowledged", ack_id, event["event_id"]),
+                "machine",
+                "acknowledged",
+                window=self.window,
+                level=LEVELS[after],
+                component=event["component"],
+                planet=event["planet"],
+                rule=group,
+                indicator=event["indicator"],
+                payload={
+                    "acknowledges": event["event_id"],
+                    "by": by,
+                    "ack_request": ack_id,
+                    "from": LEVELS[before],
+                },
+            )
+        ]
+        if after < before and after == 0:
+            out.append(
+                Event(
+                    self._id(
+                        f"level_cleared:{group}",
+                        self.window,
+                        before,
+                        after,
+                    ),
+                    "machine",
+                    "level_cleared",
+                    window=self.window,
+                    level="healthy",
+                    component=event["component"],
+                    planet=event["planet"],
+                    rule=group,
+                    indicator=event["indicator"],
+                    payload={"after_ack": ack_id},
+                )
+            )
+        return out
+
+    def state_levels(self) -> dict[str, str]:
+        """Reported level of every rule group (the retained MQTT ``state``)."""
+        return {k: LEVELS[v] for k, v in sorted(self.judge.reported().items())}
+
+    # ------------------------------------------------------------------ checkpoint
+
+    def checkpoint(self) -> Checkpoint:
+        """The full state after the last pushed block."""
+        sdoc, sarr = stream_state_parts(self.stream.state)
+        wdoc, warr = self.sensors.state_parts()
+        doc = {
+            "stream": sdoc,
+            "sensors": wdoc,
+            "judge": self.judge.state_dict(),
+            "window": self.window,
+            "runs": self.runs,
+            "last_end_s": self.last_end_s,
+            "speed_low": self.speed_low,
+            "frames_lost": self.frames_lost,
+            "t0_s": self.t0_s,
+        }
+        return Checkpoint(self.source_id, self.position, doc, pack_arrays({**sarr, **warr}))
+
+    def restore(self, cp: Checkpoint, *, stream_state: bool = True) -> None:
+        """Resume from a checkpoint (``stream_state=False`` for a live source: fresh windows)."""
+        arrays = unpack_arrays(cp.arrays)
+        doc = cp.state
+        if stream_state:
+            self.stream = IndicatorStream(
+                self.cfg, self.settings.window, state=stream_state_from(doc["stream"], arrays)
+            )
+            self.sensors.restore(doc["sensors"], arrays)
+            self.last_end_s = doc["last_end_s"]
+            self.t0_s = doc["t0_s"]
+            self.position = cp.position
+        self.judge = StreamJudge(self.judge.rules, self.judge.baseline, doc["judge"])
+        self.window = int(doc["window"])
+        self.runs = int(doc.get("runs", 0))
+        self.speed_low = bool(doc["speed_low"])
+        self.frames_lost = int(doc.get("frames_lost", 0)) if stream_state else 0

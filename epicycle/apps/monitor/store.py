@@ -1,0 +1,288 @@
+"""The monitor's SQLite database: events (the outbox), deliveries, checkpoints, acks, captures.
+
+SQLite in WAL mode with ``synchronous=FULL`` (durable across power loss; p99 commit 0.56 ms
+measured, research/daemon-viewer.md §4.2), one ``BEGIN IMMEDIATE … COMMIT`` per window holding
+its events *and* the checkpoint, so a crash never separates them. Events are inserted with
+``INSERT OR IGNORE`` on their deterministic id (a resumed run re-creates the same ids). Every
+thread opens its own connection (:func:`connect`); readers (``epicycle events``) run
+concurrently with the writer, as WAL allows. Schema versioned by ``PRAGMA user_version``.
+
+References
+----------
+SQLite documentation, "Write-Ahead Logging" and "PRAGMA synchronous" (sqlite.org).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from epicycle.apps.monitor.events import Event
+from epicycle.errors import EpicycleError
+
+SCHEMA_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS events (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    event_id TEXT NOT NULL UNIQUE,
+    stream TEXT NOT NULL CHECK (stream IN ('machine', 'system')),
+    kind TEXT NOT NULL,
+    level TEXT, rule TEXT, component TEXT, planet INTEGER, indicator TEXT,
+    value REAL, threshold REAL, window_index INTEGER, t_stream_s REAL,
+    t_wall_ns INTEGER NOT NULL,
+    config_hash TEXT, baseline_hash TEXT, code_version TEXT, capture_id TEXT,
+    payload_json TEXT
+);
+CREATE TABLE IF NOT EXISTS deliveries (
+    event_seq INTEGER NOT NULL, sink TEXT NOT NULL, attempts INTEGER NOT NULL DEFAULT 0,
+    last_error TEXT, delivered_wall_ns INTEGER,
+    PRIMARY KEY (event_seq, sink)
+);
+CREATE TABLE IF NOT EXISTS checkpoint (
+    source_id TEXT PRIMARY KEY, position INTEGER NOT NULL, state_json TEXT NOT NULL,
+    arrays BLOB, t_wall_ns INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS acks (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, event_id TEXT NOT NULL, by TEXT, comment TEXT,
+    t_wall_ns INTEGER NOT NULL, applied INTEGER NOT NULL DEFAULT 0
+);
+CREATE TABLE IF NOT EXISTS captures (
+    capture_id TEXT PRIMARY KEY, path TEXT NOT NULL, t0_s REAL, t1_s REAL, reason TEXT,
+    bytes INTEGER NOT NULL DEFAULT 0, deleted INTEGER NOT NULL DEFAULT 0
+);
+"""
+
+_COLUMNS = (
+    "event_id, stream, kind, level, rule, component, planet, indicator, value, threshold, "
+    "window_index, t_stream_s, t_wall_ns, config_hash, baseline_hash, code_version, capture_id, "
+    "payload_json"
+)
+
+
+class StoreError(EpicycleError):
+    """The events database cannot be opened or has the wrong schema."""
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """Where a source was and the processing state after it (JSON plus binary arrays)."""
+
+    source_id: str
+    position: int
+    state: dict[str, Any]
+    arrays: bytes = b""
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """Hashes stamped on every event of a run."""
+
+    config_hash: str = ""
+    baseline_hash: str = ""
+    code_version: str = ""
+
+
+def connect(path: str | Path, *, create: bool = True) -> sqlite3.Connection:
+    """Open the database (WAL, synchronous=FULL, autocommit) and check/create the schema."""
+    p = Path(path)
+    if not create and not p.is_file():
+        raise StoreError(f"{p}: no such events database")
+    try:
+        con = sqlite3.connect(str(p), timeout=5.0, isolation_level=None, check_same_thread=False)
+        con.row_factory = sqlite3.Row
+        con.execute("PRAGMA journal_mode=WAL")
+        con.execute("PRAGMA synchronous=FULL")
+        con.execute("PRAGMA busy_timeout=5000")
+        version = int(con.execute("PRAGMA user_version").fetchone()[0])
+        if version == 0:
+            con.executescript(
+                f"BEGIN IMMEDIATE;{_SCHEMA}PRAGMA user_version={SCHEMA_VERSION};COMMIT;"
+            )
+        elif version != SCHEMA_VERSION:
+            raise StoreError(
+                f"{p}: events schema version {version}; this epicycle reads {SCHEMA_VERSION}"
+            )
+    except sqlite3.DatabaseError as err:
+        raise StoreError(f"{p}: not a usable events database ({err})") from err
+    return con
+
+
+def _row(ev: Event, t_wall_ns: int, info: RunInfo) -> tuple[Any, ...]:
+    return (
+        ev.id,
+        ev.stream,
+        ev.kind,
+        ev.level,
+        ev.rule,
+        ev.component,
+        ev.planet,
+        ev.indicator,
+        ev.value,
+        ev.threshold,
+        ev.window,
+        ev.stream_time_s,
+        t_wall_ns,
+        info.config_hash,
+        info.baseline_hash,
+        info.code_version,
+        ev.payload.get("capture_id"),
+        json.dumps(ev.payload, sort_keys=True, allow_nan=False, default=str),
+    )
+
+
+def commit(
+    con: sqlite3.Connection,
+    events: Sequence[Event],
+    info: RunInfo,
+    checkpoint: Checkpoint | None = None,
+    acks_applied: Iterable[int] = (),
+) -> int:
+    """One transaction: insert events (ignoring known ids), checkpoint, applied acks.
+
+    Returns the number of events actually inserted.
+    """
+    now = time.time_ns()
+    con.execute("BEGIN IMMEDIATE")
+    try:
+        before = con.total_changes
+        con.executemany(
+            f"INSERT OR IGNORE INTO events ({_COLUMNS}) VALUES ({','.join('?' * 18)})",
+            [_row(e, now, info) for e in events],
+        )
+        inserted = con.total_changes - before
+        if checkpoint is not None:
+            con.execute(
+                "INSERT OR REPLACE INTO checkpoint VALUES (?, ?, ?, ?, ?)",
+                (
+                    checkpoint.source_id,
+                    checkpoint.position,
+                    json.dumps(checkpoint.state, allow_nan=True),
+                    checkpoint.arrays,
+                    now,
+                ),
+            )
+        con.executemany("UPDATE acks SET applied = 1 WHERE id = ?", [(i,) for i in acks_applied])
+        con.execute("COMMIT")
+    except BaseException:
+        con.execute("ROLLBACK")
+        raise
+    return inserted
+
+
+def load_checkpoint(con: sqlite3.Connection, source_id: str) -> Checkpoint | None:
+    """The stored checkpoint of ``source_id`` (None: start from the beginning)."""
+    row = con.execute(
+        "SELECT position, state_json, arrays FROM checkpoint WHERE source_id = ?", (source_id,)
+    ).fetchone()
+    if row is None:
+        return None
+    return Checkpoint(source_id, int(row[0]), json.loads(row[1]), bytes(row[2] or b""))
+
+
+def events(con: sqlite3.Connection, since: str | None = None) -> list[dict[str, Any]]:
+    """Events oldest first; ``since`` an integer sequence number (after it) or ISO 8601 time."""
+    sql, args = "SELECT * FROM events", ()  # type: tuple[Any, ...]
+    if since:
+        if since.isdigit():
+            sql, args = sql + " WHERE seq > ?", (int(since),)
+        else:
+            import datetime as dt
+
+            try:
+                t = dt.datetime.fromisoformat(since)
+            except ValueError as err:
+                raise StoreError(
+                    f"--since {since!r}: neither a sequence number nor an ISO 8601 time"
+                ) from err
+            if t.tzinfo is None:
+                t = t.replace(tzinfo=dt.UTC)
+            sql, args = sql + " WHERE t_wall_ns >= ?", (round(t.timestamp() * 1e9),)
+    return [dict(r) for r in con.execute(sql + " ORDER BY seq", args)]
+
+
+def event_by_id(con: sqlite3.Connection, eid: str) -> dict[str, Any] | None:
+    """One event row by id."""
+    row = con.execute("SELECT * FROM events WHERE event_id = ?", (eid,)).fetchone()
+    return None if row is None else dict(row)
+
+
+def request_ack(con: sqlite3.Connection, eid: str, by: str, comment: str = "") -> int:
+    """Queue an acknowledgement of event ``eid`` for the daemon; returns the request id."""
+    cur = con.execute(
+        "INSERT INTO acks (event_id, by, comment, t_wall_ns) VALUES (?, ?, ?, ?)",
+        (eid, by, comment, time.time_ns()),
+    )
+    return int(cur.lastrowid or 0)
+
+
+def pending_acks(con: sqlite3.Connection) -> list[dict[str, Any]]:
+    """Acknowledgement requests the daemon has not applied yet (oldest first)."""
+    return [dict(r) for r in con.execute("SELECT * FROM acks WHERE applied = 0 ORDER BY id")]
+
+
+def undelivered(con: sqlite3.Connection, sink: str, limit: int = 500) -> list[dict[str, Any]]:
+    """Events not yet delivered to ``sink``, in sequence order."""
+    rows = con.execute(
+        "SELECT e.* FROM events e LEFT JOIN deliveries d ON d.event_seq = e.seq AND d.sink = ? "
+        "WHERE d.delivered_wall_ns IS NULL ORDER BY e.seq LIMIT ?",
+        (sink, limit),
+    )
+    return [dict(r) for r in rows]
+
+
+def backlog(con: sqlite3.Connection, sink: str) -> int:
+    """Number of events not yet delivered to ``sink``."""
+    row = con.execute(
+        "SELECT COUNT(*) FROM events e LEFT JOIN deliveries d ON d.event_seq = e.seq "
+        "AND d.sink = ? WHERE d.delivered_wall_ns IS NULL",
+        (sink,),
+    ).fetchone()
+    return int(row[0])
+
+
+def mark_delivered(con: sqlite3.Connection, sink: str, seqs: Iterable[int]) -> None:
+    """Record delivery of events ``seqs`` to ``sink``."""
+    now = time.time_ns()
+    rows = [(s, sink, now) for s in seqs]
+    if not rows:
+        return
+    con.execute("BEGIN IMMEDIATE")
+    con.executemany(
+        "INSERT INTO deliveries (event_seq, sink, attempts, delivered_wall_ns) VALUES (?, ?, 1, ?)"
+        " ON CONFLICT (event_seq, sink) DO UPDATE SET attempts = attempts + 1, "
+        "delivered_wall_ns = excluded.delivered_wall_ns",
+        rows,
+    )
+    con.execute("COMMIT")
+
+
+def add_capture(
+    con: sqlite3.Connection,
+    capture_id: str,
+    path: str,
+    t0_s: float,
+    t1_s: float,
+    reason: str,
+    nbytes: int,
+) -> None:
+    """Register (or update) a capture file."""
+    con.execute(
+        "INSERT OR REPLACE INTO captures VALUES (?, ?, ?, ?, ?, ?, 0)",
+        (capture_id, path, t0_s, t1_s, reason, nbytes),
+    )
+
+
+def mark_capture_deleted(con: sqlite3.Connection, capture_id: str) -> None:
+    """A capture was removed by the FIFO budget."""
+    con.execute("UPDATE captures SET deleted = 1 WHERE capture_id = ?", (capture_id,))
+
+
+def checkpoint_wal(con: sqlite3.Connection) -> None:
+    """Fold the WAL into the database file (on shutdown)."""
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
