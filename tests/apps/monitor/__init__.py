@@ -34,13 +34,14 @@ def bench_signal(
     fs_hz: float,
     *,
     fault_from_s: float | None = None,
+    fault_until_s: float = float("inf"),
     noise: float = 0.3,
     seed: int = 0,
     extra_channels: int = 0,
 ) -> Recording:
     """The bench's ring accelerometer + 130-ppr carrier tacho + torque from ``t0_s`` on.
 
-    A planet-3 spall appears at ``fault_from_s`` (None: healthy throughout). The carrier
+    A planet-3 spall is present from ``fault_from_s`` to ``fault_until_s`` (None: healthy). The carrier
     angle runs on from t = 0 so consecutive calls join seamlessly.
     """
     n = round(duration_s * fs_hz)
@@ -49,7 +50,7 @@ def bench_signal(
     theta = CARRIER_HZ * t + 0.2 / 130
     acc = ring_sensor_model(theta)
     if fault_from_s is not None:
-        on = t >= fault_from_s
+        on = (t >= fault_from_s) & (t < fault_until_s)
         if on.any():
             acc[on] = ring_sensor_model(theta[on], defects=FAULT)
     rng = np.random.default_rng([seed, i0])

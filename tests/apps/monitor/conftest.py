@@ -1,0 +1,41 @@
+"""Fixtures of the monitor tests: simulated bench streams as MCAP files and a rules file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.apps.monitor import RULES_TOML, write_mcap
+
+pytest.importorskip("mcap")
+pytest.importorskip("epicycle.pipeline.resample")
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "configs" / "cantabria_b2b.toml"
+DURATION_S = 40.0
+FAULT_FROM_S = 20.0
+
+
+@pytest.fixture(scope="session")
+def streams_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("monitor_streams")
+
+
+@pytest.fixture(scope="session")
+def rules_file(streams_dir: Path) -> Path:
+    # literal levels in dB of planet fault evidence: healthy windows of this simulator read
+    # -2…+1 dB (seed 0), a study-size spall 10–13 dB; the tests run other seeds
+    path = streams_dir / "rules.toml"
+    path.write_text(RULES_TOML.format(alert=4.0, alert_off=2.0, alarm=8.0, alarm_off=5.0))
+    return path
+
+
+@pytest.fixture(scope="session")
+def healthy_mcap(streams_dir: Path) -> Path:
+    return write_mcap(streams_dir / "healthy.mcap", DURATION_S, seed=11)
+
+
+@pytest.fixture(scope="session")
+def faulty_mcap(streams_dir: Path) -> Path:
+    return write_mcap(streams_dir / "faulty.mcap", DURATION_S, fault_from_s=FAULT_FROM_S, seed=12)

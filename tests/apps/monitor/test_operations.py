@@ -1,0 +1,226 @@
+"""Acknowledgement, restarts (kill -9), /health and /metrics, systemd notify, SIGTERM."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from epicycle.apps.cli import main
+from epicycle.apps.monitor import MonitorOptions, run_monitor, store
+from tests.apps.monitor import bench_signal, write_mcap
+from tests.apps.monitor.conftest import CONFIG, ROOT
+
+LIFECYCLE = {"daemon_start", "daemon_stop", "source_connected"}
+
+
+def _events(db: Path) -> list[dict]:
+    con = store.connect(db)
+    try:
+        return store.events(con)
+    finally:
+        con.close()
+
+
+def _run(source: str, db: Path, rules: Path, **kw: object) -> list[dict]:
+    run_monitor(MonitorOptions(source=source, config=CONFIG, events=db, rules=rules,
+                               install_signals=False, **kw))  # type: ignore[arg-type]
+    return _events(db)
+
+
+def _cli(*args: str, env: dict | None = None) -> subprocess.Popen:
+    e = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", **(env or {}))
+    return subprocess.Popen([sys.executable, "-m", "epicycle.apps.cli", *args], env=e,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.fixture(scope="module")
+def transient_mcap(streams_dir: Path) -> Path:
+    """Healthy, a planet-3 spall from 10 to 25 s, healthy again to 45 s."""
+    return write_mcap(streams_dir / "transient.mcap", 45.0, fault_from_s=10.0,
+                      fault_until_s=25.0, seed=13)
+
+
+def test_ack_round_trip_clears_a_latched_alarm(transient_mcap, rules_file, tmp_path, capsys) -> None:
+    db = tmp_path / "ev.db"
+    src = f"replay://{transient_mcap}?rate=0"
+    rows = _run(src, db, rules_file)
+    alarm = next(r for r in rows if r["kind"] == "alarm_raised")
+    # latched: the level fell back to healthy but the operator has not acknowledged
+    assert not [r for r in rows if r["kind"] == "level_cleared"]
+    capsys.readouterr()
+    assert main(["ack", str(db), alarm["event_id"], "--by", "tester"]) == 0
+    assert json.loads(capsys.readouterr().out)["rule"] == "planet3"
+    # acknowledging something that is not a raised alarm is refused (exit 2)
+    start = next(r for r in rows if r["kind"] == "daemon_start")
+    assert main(["ack", str(db), start["event_id"]]) == 2
+    assert "not a raised" in capsys.readouterr().err
+    # the next run on the same DB and source resumes at the end and applies the request
+    after = _run(src, db, rules_file)
+    new = after[len(rows):]
+    kinds = [r["kind"] for r in new if r["stream"] == "machine"]
+    assert kinds == ["acknowledged", "level_cleared"]
+    ack = next(r for r in new if r["kind"] == "acknowledged")
+    detail = json.loads(ack["payload_json"])
+    assert detail["acknowledges"] == alarm["event_id"] and detail["by"] == "tester"
+    assert ack["level"] == "healthy"
+    # applied once: a third run adds only its own start/stop
+    third = _run(src, db, rules_file)
+    assert {r["kind"] for r in third[len(after):]} <= LIFECYCLE
+
+
+def test_ack_while_still_in_alarm_keeps_the_level(faulty_mcap, rules_file, tmp_path) -> None:
+    db = tmp_path / "ev.db"
+    src = f"replay://{faulty_mcap}?rate=0"
+    rows = _run(src, db, rules_file)
+    alarm = next(r for r in rows if r["kind"] == "alarm_raised")
+    con = store.connect(db)
+    store.request_ack(con, alarm["event_id"], "op")
+    con.close()
+    new = _run(src, db, rules_file)[len(rows):]
+    ack = next(r for r in new if r["kind"] == "acknowledged")
+    assert ack["level"] == "alarm"  # still faulty: nothing to clear
+    assert "level_cleared" not in [r["kind"] for r in new]
+
+
+def _table(rows: list[dict]) -> list[tuple]:
+    return [(r["event_id"], r["kind"], r["window_index"], r["value"]) for r in rows
+            if r["kind"] not in LIFECYCLE]
+
+
+def test_kill_9_and_restart_gives_the_uninterrupted_table(transient_mcap, rules_file, tmp_path) -> None:
+    src = f"replay://{transient_mcap}?rate=0"
+    reference = _table(_run(src, tmp_path / "ref.db", rules_file))
+    assert any(k == "alarm_raised" for _, k, _, _ in reference)
+    db = tmp_path / "ev.db"
+    args = ["monitor", "--source", src, "--config", str(CONFIG), "--events", str(db),
+            "--rules", str(rules_file)]
+    proc = _cli(*args)
+    deadline = time.monotonic() + 120
+    position = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            con = sqlite3.connect(db)
+            row = con.execute("SELECT position FROM checkpoint").fetchone()
+            con.close()
+            position = row[0] if row else 0
+        except sqlite3.Error:
+            pass
+        if position >= 60:  # a few windows in, the alarm not yet raised (~block 110)
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    partial = _events(db)
+    assert partial[-1]["kind"] != "daemon_stop"  # really killed mid-run
+    rest = _cli(*args)
+    out, err = rest.communicate(timeout=300)
+    assert rest.returncode == 0, err
+    rows = _events(db)
+    assert _table(rows) == reference
+    starts = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "daemon_start"]
+    assert starts[1]["resumed_from_block"] >= 60
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    con.close()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _get(url: str) -> tuple[int, str]:
+    try:
+        with urllib.request.urlopen(url, timeout=5) as r:
+            return r.status, r.read().decode()
+    except urllib.error.HTTPError as err:
+        return err.code, err.read().decode()
+    except (urllib.error.URLError, OSError):
+        return 0, ""  # not listening (yet)
+
+
+def test_health_metrics_notify_and_sigterm_on_a_growing_file(rules_file, tmp_path) -> None:
+    from prometheus_client.parser import text_string_to_metric_families
+
+    from epicycle.acquisition.mcap_io import BlockWriter
+
+    path = tmp_path / "live.mcap"
+    rec = bench_signal(0.0, 6.0, 20480.0, seed=3)
+    blocks = [rec.slice_time(a / 20480.0, (a + 4096) / 20480.0 - 1e-7) for a in range(0, 6 * 20480, 4096)]
+    writer = BlockWriter(path, blocks[0], block_s=0.2, chunk_bytes=1 << 12)
+    sock_path = tmp_path / "notify.sock"
+    notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    notify.bind(str(sock_path))
+    notify.settimeout(0.2)
+    port = _free_port()
+    db = tmp_path / "ev.db"
+    proc = _cli("monitor", "--source", f"mcap://{path}?follow=1&idle=120&poll=0.05",
+                "--config", str(CONFIG), "--events", str(db), "--rules", str(rules_file),
+                "--http", f"127.0.0.1:{port}", "--stall-s", "1.5",
+                env={"NOTIFY_SOCKET": str(sock_path), "WATCHDOG_USEC": "400000"})
+    messages: list[str] = []
+
+    def drain() -> None:
+        while True:
+            try:
+                messages.append(notify.recv(4096).decode())
+            except OSError:
+                return
+
+    try:
+        writer.write_block(blocks[0], 0)
+        deadline = time.monotonic() + 60
+        while _get(f"http://127.0.0.1:{port}/health")[0] == 0 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        seen_ok = False
+        for i, b in enumerate(blocks[1:20], start=1):
+            writer.write_block(b, i)
+            time.sleep(0.1)
+            drain()
+            if i > 5 and not seen_ok:
+                code, body = _get(f"http://127.0.0.1:{port}/health")
+                seen_ok = code == 200 and json.loads(body)["db_ok"]
+        assert seen_ok
+        deadline = time.monotonic() + 30
+        code = 200
+        while time.monotonic() < deadline and code == 200:
+            time.sleep(0.3)
+            drain()
+            code, body = _get(f"http://127.0.0.1:{port}/health")
+        assert code == 503 and json.loads(body)["status"] == "stalled"
+        _, text = _get(f"http://127.0.0.1:{port}/metrics")
+        fams = {f.name: f for f in text_string_to_metric_families(text)}
+        blocks_total = next(s.value for s in fams["epicycle_blocks"].samples
+                            if s.name == "epicycle_blocks_total")
+        assert blocks_total == 20  # every block written was processed, none twice
+        assert "epicycle_decision_latency_seconds" in fams
+        assert {"epicycle_queue_depth", "epicycle_outbox_backlog", "epicycle_events"} <= set(fams)
+        assert _get(f"http://127.0.0.1:{port}/nope")[0] == 404
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+        writer.close()
+    drain()
+    notify.close()
+    assert proc.returncode == 0, err
+    assert any("READY=1" in m for m in messages)
+    assert any(m == "WATCHDOG=1" for m in messages)
+    assert any(m == "STOPPING=1" for m in messages)
+    rows = _events(db)
+    assert json.loads(rows[-1]["payload_json"])["reason"] == "signal"
+    # the logs on stderr are JSON lines
+    logs = [json.loads(line) for line in err.splitlines() if line.startswith("{")]
+    assert logs and all({"ts", "level", "logger", "msg"} <= set(x) for x in logs)
