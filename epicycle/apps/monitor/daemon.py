@@ -367,6 +367,7 @@ def run_monitor(opts: MonitorOptions) -> RunSummary:
                 "blocks": summary.blocks,
                 "windows": summary.windows,
                 "peak_rss_bytes": max(peak, rss_bytes()),
+                "source_health": reader.health.as_dict(),
             },
             a=proc.position,
         )

@@ -22,6 +22,9 @@ from epicycle.core import Channel, Recording, concatenate
 from epicycle.rules.sensor_health import SensorFinding, check_recording
 
 
+OVERLAP = 0.25  # fraction of a chunk repeated from the previous one
+
+
 @dataclass(frozen=True)
 class SensorChange:
     """A (channel, check) that started or stopped failing in chunk ``chunk``."""
@@ -113,8 +116,11 @@ class SensorWatch:
     def _check_chunk(self) -> list[SensorChange]:
         lo, hi = self._bounds(self.chunk)
         joined = concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
-        chunk = joined.slice_time(lo, hi)
-        rest = joined.slice_time(hi, joined.duration_s + 1.0)
+        # each chunk also sees the end of the previous one, so a tacho dropout or a clipped
+        # burst that straddles a chunk boundary is still one interval inside a chunk
+        overlap = OVERLAP * self.chunk_s
+        chunk = joined.slice_time(max(lo - overlap, 0.0), hi)
+        rest = joined.slice_time(hi - overlap, joined.duration_s + 1.0)
         self._pending = [rest] if any(c.n_samples for c in rest.channels.values()) else []
         findings = check_recording(chunk, self.cfg) if chunk.channels else []
         out = self._changes(findings, hi)

@@ -122,8 +122,8 @@ class SourceReader(threading.Thread):
                 continue
             finally:
                 self._source.close()
-            if not self.live or self.stop_event.is_set():
-                break
+            if not self.live or self.stop_event.is_set() or "idle=" in self.uri:
+                break  # a live source given ``idle=S`` ends the run after S s of silence
             self._system("source_disconnected", attempt, {"error": "stream ended"})
             self.stop_event.wait(delay)
         self._put(Item("end", position=position))
