@@ -131,7 +131,7 @@ class MqttPublisher(Publisher):
             protocol=mqtt.MQTTv5,
         )
         self.client.will_set(f"{self.topic}/status", "offline", qos=1, retain=True)
-        self.client.reconnect_delay_set(min_delay=1, max_delay=10)
+        self.client.reconnect_delay_set(min_delay=1, max_delay=5)
         self.client.on_connect = self._on_connect
         self.client.on_disconnect = self._on_disconnect
         self.client.on_publish = self._on_publish

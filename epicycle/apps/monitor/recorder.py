@@ -1,8 +1,9 @@
 """Raw captures: MCAP files of the raw blocks, the window indicators and every decision.
 
 Modes (as industrial monitors do: Bently TDI, SKF IMx event capture; research §4.1):
-``always`` (consecutive files of ``capture_s`` seconds), ``on-event`` (``pre_s`` seconds before
-a machine event or a run-up/run-down transient, until ``post_s`` after the last one) and
+``always`` (consecutive files of ``capture_s`` seconds), ``on-event`` (from ``pre_s`` seconds before
+the window of a machine event or a run-up/run-down transient until ``post_s`` after the
+decision) and
 ``on-event+background`` (plus one short capture every ``background_s``). The captures live in a
 FIFO byte budget: when the files exceed it the oldest are deleted, each deletion reported as
 a ``capture_deleted`` system event. Each file carries the config and baseline hashes; the
@@ -42,6 +43,9 @@ class RecordSettings:
     capture_s: float = 600.0
     background_s: float = 600.0
     transient_rpm_per_s: float = 50.0
+    #: raw data kept beyond ``pre_s``: a window's decision comes up to a window length plus
+    #: a tracking segment after its first sample, and the capture starts before the window
+    lookback_s: float = 20.0
 
 
 def _span(block: Recording) -> tuple[float, float]:
@@ -138,14 +142,15 @@ class Recorder(threading.Thread):
                 self._next_background = t0 + self.s.background_s
             if self.s.mode == "on-event+background" and t1 >= self._next_background:
                 self._next_background += self.s.background_s
-                self.trigger("background", t1, post_s=0.0)
+                self.trigger("background", t1, post_s=0.0, from_s=t1 - self.s.pre_s)
         if self._writer is not None:
             self._write(block)
             if self._close_at is not None and t1 >= self._close_at:
                 self._close()
         else:
             self._pre.append(block)
-            while self._pre and t1 - _span(self._pre[0])[1] > self.s.pre_s:
+            keep = self.s.pre_s + self.s.lookback_s
+            while self._pre and t1 - _span(self._pre[0])[1] > keep:
                 self._pre.popleft()
 
     def _window(self, row: dict[str, Any], events: list[dict[str, Any]]) -> None:
@@ -156,7 +161,8 @@ class Recorder(threading.Thread):
         dur = float(row.get("t_end_s", 0) or 0) - float(row.get("t_start_s", 0) or 0)
         transient = dur > 0 and abs(hi - lo) / dur > self.s.transient_rpm_per_s
         if self.s.mode != "always" and (machine or transient):
-            self.trigger("event" if machine else "transient", self._t_last)
+            start = float(row.get("t_start_s", self._t_last) or self._t_last)
+            self.trigger("event" if machine else "transient", self._t_last, from_s=start - self.s.pre_s)
         if self._writer is not None:
             ns = round(float(row.get("t_end_s", 0.0) or 0.0) * 1e9)
             self._writer.write_json("/indicators", ns, row)
@@ -164,14 +170,15 @@ class Recorder(threading.Thread):
                 "/decisions", ns, {"window": row.get("window"), "events": events}
             )
 
-    def trigger(self, reason: str, t_s: float, post_s: float | None = None) -> None:
-        """Keep capturing until ``post_s`` after ``t_s`` (opening a capture with the pre-buffer)."""
+    def trigger(self, reason: str, t_s: float, post_s: float | None = None, *, from_s: float) -> None:
+        """Capture from ``from_s`` (buffered blocks) until ``post_s`` after ``t_s``."""
         until = t_s + (self.s.post_s if post_s is None else post_s)
         if self._writer is None:
+            while self._pre and _span(self._pre[0])[1] <= from_s:
+                self._pre.popleft()
             if not self._pre:
                 return
-            first = self._pre[0]
-            self._open(first, reason)
+            self._open(self._pre[0], reason)
             while self._pre:
                 self._write(self._pre.popleft())
         self._close_at = max(self._close_at or until, until)

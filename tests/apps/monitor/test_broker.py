@@ -1,0 +1,159 @@
+"""Broker outage with a real mosquitto on 127.0.0.1: every event arrives, processing goes on."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from epicycle.apps.monitor import MonitorOptions, run_monitor, store
+from tests.apps.monitor import write_mcap
+from tests.apps.monitor.conftest import CONFIG
+
+mqtt = pytest.importorskip("paho.mqtt.client")
+MOSQUITTO = shutil.which("mosquitto") or (
+    "/usr/sbin/mosquitto" if Path("/usr/sbin/mosquitto").exists() else None
+)
+pytestmark = [
+    pytest.mark.skipif(MOSQUITTO is None, reason="mosquitto is not installed (Debian package)"),
+    pytest.mark.slow,
+]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Broker:
+    """mosquitto on 127.0.0.1 with persistence (sessions survive its restart)."""
+
+    def __init__(self, folder: Path, port: int) -> None:
+        self.conf = folder / "mosquitto.conf"
+        self.conf.write_text(
+            f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence true\n"
+            f"persistence_location {folder}/\nautosave_interval 1\n"
+        )
+        self.port = port
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen([str(MOSQUITTO), "-c", str(self.conf)],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", self.port), timeout=0.2).close()
+                return
+            except OSError:
+                time.sleep(0.05)
+        raise RuntimeError("mosquitto did not start")
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            self.proc.send_signal(signal.SIGTERM)
+            self.proc.wait(timeout=10)
+            self.proc = None
+
+
+def _subscriber(port: int, got: list, lock: threading.Lock):  # noqa: ANN202 - paho client
+    from paho.mqtt.enums import CallbackAPIVersion
+    from paho.mqtt.packettypes import PacketTypes
+    from paho.mqtt.properties import Properties
+
+    c = mqtt.Client(callback_api_version=CallbackAPIVersion.VERSION2, client_id="test-sub",
+                    protocol=mqtt.MQTTv5)
+    c.reconnect_delay_set(min_delay=1, max_delay=2)
+
+    def on_connect(client, userdata, flags, rc, props):  # noqa: ANN001
+        client.subscribe("epicycle/bench/#", qos=1)
+
+    def on_message(client, userdata, msg):  # noqa: ANN001
+        props = dict(getattr(msg.properties, "UserProperty", []) or [])
+        with lock:
+            got.append((msg.topic, msg.payload.decode(), props.get("event_id"), msg.retain))
+
+    c.on_connect, c.on_message = on_connect, on_message
+    props = Properties(PacketTypes.CONNECT)
+    props.SessionExpiryInterval = 600  # the broker keeps our queue across its restart
+    c.connect("127.0.0.1", port, clean_start=False, properties=props)
+    c.loop_start()
+    return c
+
+
+def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
+    path = streams_dir / "broker.mcap"
+    if not path.exists():
+        write_mcap(path, 45.0, fault_from_s=8.0, fault_until_s=22.0, seed=31)
+    port = _free_port()
+    broker = Broker(tmp_path, port)
+    broker.start()
+    got: list = []
+    lock = threading.Lock()
+    sub = _subscriber(port, got, lock)
+    db = tmp_path / "ev.db"
+    opts = MonitorOptions(source=f"replay://{path}?rate=2", config=CONFIG, events=db,
+                          rules=rules_file, mqtt=f"127.0.0.1:{port}", machine="bench",
+                          install_signals=False)
+    result: dict = {}
+    daemon = threading.Thread(target=lambda: result.setdefault("s", run_monitor(opts)), daemon=True)
+    try:
+        daemon.start()
+        time.sleep(4.0)
+        broker.stop()
+        con = store.connect(db)
+        seen_before = store.load_checkpoint(con, next(iter(
+            r[0] for r in con.execute("SELECT source_id FROM checkpoint")))).position
+        deadline = time.monotonic() + 90  # the alarm is raised while the broker is down
+        while time.monotonic() < deadline and not [
+            r for r in store.events(con) if r["kind"] == "alarm_raised"
+        ]:
+            time.sleep(0.2)
+        time.sleep(1.0)
+        position = max(r[0] for r in con.execute("SELECT position FROM checkpoint"))
+        mqtt_backlog, jsonl_backlog = store.backlog(con, "mqtt"), store.backlog(con, "jsonl")
+        raised_down = [r for r in store.events(con) if r["kind"] == "alarm_raised"]
+        con.close()
+        broker.start()
+        daemon.join(timeout=120)
+        assert not daemon.is_alive()
+        time.sleep(2.0)
+    finally:
+        sub.loop_stop()
+        sub.disconnect()
+        broker.stop()
+    # processing went on while the broker was down: windows and events were stored, the
+    # JSONL sink kept up, only MQTT waited in the outbox
+    assert position > seen_before and raised_down and mqtt_backlog > 0 and jsonl_backlog == 0
+    con = store.connect(db)
+    rows = store.events(con)
+    left = store.backlog(con, "mqtt")
+    con.close()
+    events = [(eid, json.loads(p)) for t, p, eid, _ in got if t == "epicycle/bench/events"]
+    ids = [e for e, _ in events]
+    stored = [r["event_id"] for r in rows]
+    delivered_before_stop = stored[: len(stored) - left]
+    assert set(delivered_before_stop) <= set(ids)  # everything delivered arrived
+    assert left <= 1  # at most the final daemon_stop can still wait for the next run
+    by_id: dict = {}
+    for eid, payload in events:  # duplicates only as identical copies of the same id
+        assert payload["id"] == eid
+        assert by_id.setdefault(eid, payload) == payload
+    assert set(ids) <= set(stored)
+    # received in sequence order (first copies)
+    firsts = list(dict.fromkeys(ids))
+    assert [p["seq"] for p in (by_id[i] for i in firsts)] == sorted(by_id[i]["seq"] for i in firsts)
+    status = [p for t, p, _, _ in got if t == "epicycle/bench/status"]
+    assert "online" in status and status[-1] == "offline"
+    states = [json.loads(p) for t, p, _, _ in got if t == "epicycle/bench/state"]
+    assert states and states[-1].get("planet3") == "alarm"  # latched, not acknowledged
+    lat = result["s"].latencies_s
+    assert lat  # decision latencies were measured throughout
