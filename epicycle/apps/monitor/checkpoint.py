@@ -21,7 +21,7 @@ from epicycle.pipeline.streaming import ChannelBuffer, StreamState
 def pack_arrays(arrays: dict[str, np.ndarray]) -> bytes:
     """Arrays → ``.npz`` bytes."""
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, allow_pickle=False, **arrays)
     return buf.getvalue()
 
 

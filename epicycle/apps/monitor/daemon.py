@@ -75,6 +75,8 @@ class RunSummary:
     peak_rss_bytes: int = 0
     resumed_from: int = 0
     http_port: int | None = None
+    #: sustained rate: stream seconds after the first block per wall second of processing
+    sustained_x: float = 0.0
 
 
 def source_identity(uri: str) -> str:
@@ -199,198 +201,246 @@ def _settings(cfg: Any, base: Any, opts: MonitorOptions) -> ProcessorSettings:
 
 def run_monitor(opts: MonitorOptions) -> RunSummary:
     """Run the daemon until its source ends or a signal stops it (module docstring)."""
-    from epicycle.rules.stream_judge import StreamJudge
+    daemon = _Daemon(opts)
+    try:
+        daemon.loop()
+    finally:
+        daemon.shutdown()
+    return daemon.result()
 
-    started = time.perf_counter()
-    cfg, base, rules = _load(opts)
-    if cfg.gearbox is None:
-        raise EpicycleError(f"{opts.config}: the monitor needs a [gearbox] section")
-    info = store.RunInfo(
-        file_hash(str(opts.config)),
-        file_hash(str(opts.baseline) if opts.baseline else None),
-        __version__,
-    )
-    sid = source_identity(opts.source)
-    live = is_live(opts.source)
-    con = store.connect(opts.events)
-    proc = Processor(cfg, StreamJudge(rules, base), _settings(cfg, base, opts), opts.machine, sid)
-    cp = store.load_checkpoint(con, sid)
-    summary = RunSummary()
-    if cp is not None:
-        proc.restore(cp, stream_state=not live)
-        summary.resumed_from = 0 if live else cp.position
-    proc.runs += 1
-    metrics = Metrics.create(enabled=opts.http is not None or _has_prometheus())
 
-    publishers: list[Publisher] = [
-        JsonlPublisher(opts.events, opts.jsonl or opts.events.with_suffix(".jsonl"), metrics)
-    ]
-    if opts.mqtt:
-        publishers.append(MqttPublisher(opts.events, opts.mqtt, opts.machine, metrics))
-    writer = _StoreThread(opts.events, info, metrics, publishers)
-    inbox: collections.deque[Event] = collections.deque()
+class _Daemon:
+    """The wiring of one run (see the module docstring); :func:`run_monitor` drives it."""
 
-    def emit(kind: str, capture_id: str, payload: dict[str, Any]) -> None:
-        inbox.append(proc.system(kind, 0, {"capture_id": capture_id, **payload}, a=capture_id))
+    def __init__(self, opts: MonitorOptions) -> None:
+        from epicycle.rules.stream_judge import StreamJudge
 
-    recorder = None
-    if opts.record is not None:
+        self.started = time.perf_counter()
+        self.opts = opts
+        cfg, base, rules = _load(opts)
+        if cfg.gearbox is None:
+            raise EpicycleError(f"{opts.config}: the monitor needs a [gearbox] section")
+        self.info = store.RunInfo(
+            file_hash(str(opts.config)),
+            file_hash(str(opts.baseline) if opts.baseline else None),
+            __version__,
+        )
+        sid = source_identity(opts.source)
+        self.live = is_live(opts.source)
+        settings = _settings(cfg, base, opts)
+        self.proc = Processor(cfg, StreamJudge(rules, base), settings, opts.machine, sid)
+        self.summary = RunSummary()
+        con = store.connect(opts.events)
+        cp = store.load_checkpoint(con, sid)
+        if cp is not None:
+            self.proc.restore(cp, stream_state=not self.live)
+            self.summary.resumed_from = 0 if self.live else cp.position
+        self.proc.runs += 1
+        self.metrics = Metrics.create(enabled=opts.http is not None or _has_prometheus())
+        jsonl = opts.jsonl or opts.events.with_suffix(".jsonl")
+        self.publishers: list[Publisher] = [JsonlPublisher(opts.events, jsonl, self.metrics)]
+        if opts.mqtt:
+            self.publishers.append(
+                MqttPublisher(opts.events, opts.mqtt, opts.machine, self.metrics)
+            )
+        self.writer = _StoreThread(opts.events, self.info, self.metrics, self.publishers)
+        self.inbox: collections.deque[Event] = collections.deque()
+        self.recorder = self._recorder(sid)
+        self.consumers = list(opts.consumers) + ([self.recorder.queue] if self.recorder else [])
+        self.in_q: queue.Queue[Item] = queue.Queue(maxsize=opts.queue_blocks)
+        skip = 0 if self.live else self.proc.position
+        self.reader = SourceReader(opts.source, cfg, self.in_q, skip=skip)
+        self.stopping = threading.Event()
+        self.finished = threading.Event()
+        self.server = HttpServer(opts.http, self.metrics, self.health) if opts.http else None
+        self.summary.http_port = self.server.port if self.server else None
+        self.old_handlers = (
+            _install_signals(self.stopping, self.reader) if opts.install_signals else {}
+        )
+        self.error: str | None = None
+        self.peak = 0
+        self._first_done, self._first_end, self._ready = 0.0, 0.0, False
+        self._start(con, restarted_live=self.live and cp is not None)
+        con.close()
+
+    def _recorder(self, sid: str) -> Recorder | None:
+        if self.opts.record is None:
+            return None
         meta = {
-            "config_hash": info.config_hash,
-            "baseline_hash": info.baseline_hash,
+            "config_hash": self.info.config_hash,
+            "baseline_hash": self.info.baseline_hash,
             "code_version": __version__,
-            "source": opts.source,
+            "source": self.opts.source,
         }
-        recorder = Recorder(opts.record, sid_tag(sid), meta, emit)
-    consumers = list(opts.consumers) + ([recorder.queue] if recorder else [])
 
-    in_q: queue.Queue[Item] = queue.Queue(maxsize=opts.queue_blocks)
-    reader = SourceReader(opts.source, cfg, in_q, skip=0 if live else proc.position)
-    stopping = threading.Event()
-    finished = threading.Event()
+        def emit(kind: str, capture_id: str, payload: dict[str, Any]) -> None:
+            ev = self.proc.system(kind, 0, {"capture_id": capture_id, **payload}, a=capture_id)
+            self.inbox.append(ev)
 
-    def health() -> dict[str, Any]:
+        return Recorder(self.opts.record, sid_tag(sid), meta, emit)
+
+    def health(self) -> dict[str, Any]:
+        """The ``/health`` document."""
         return health_doc(
-            last_block_wall=reader.last_block_wall,
-            stall_s=opts.stall_s,
-            lag_s=reader.lag_s,
-            backlog=sum(p.backlog for p in publishers),
-            db_ok=writer.db_ok,
-            source=opts.source,
-            finished=finished.is_set(),
+            last_block_wall=self.reader.last_block_wall,
+            stall_s=self.opts.stall_s,
+            lag_s=self.reader.lag_s,
+            backlog=sum(p.backlog for p in self.publishers),
+            db_ok=self.writer.db_ok,
+            source=self.opts.source,
+            finished=self.finished.is_set(),
         )
 
-    server = HttpServer(opts.http, metrics, health) if opts.http else None
-    summary.http_port = server.port if server else None
-    old_handlers = _install_signals(stopping, reader) if opts.install_signals else {}
+    def _start(self, con: Any, restarted_live: bool) -> None:
+        proc, info = self.proc, self.info
+        start_ev = proc.system(
+            "daemon_start",
+            proc.runs,
+            {
+                "config": str(self.opts.config),
+                "config_hash": info.config_hash,
+                "baseline_hash": info.baseline_hash,
+                "code_version": __version__,
+                "source": self.opts.source,
+                "resumed_from_block": self.summary.resumed_from,
+            },
+            a=proc.position,
+        )
+        if restarted_live:
+            start_ev.payload["stream_gap"] = "live source restarted: data while down is lost"
+        for p in self.publishers:
+            p.start()
+        self.writer.start()
+        if self.recorder:
+            self.recorder.start()
+        if self.server:
+            self.server.start()
+        first = Step(events=[start_ev], checkpoint=proc.checkpoint())
+        _apply_acks(proc, con, first)
+        self.writer.q.put((first, None, proc.state_levels()))
+        self.reader.start()
 
-    start_ev = proc.system(
-        "daemon_start",
-        proc.runs,
-        {
-            "config": str(opts.config),
-            "config_hash": info.config_hash,
-            "baseline_hash": info.baseline_hash,
-            "code_version": __version__,
-            "source": opts.source,
-            "resumed_from_block": summary.resumed_from,
-            "pid_run": proc.runs,
-        },
-        a=proc.position,
-    )
-    if live and cp is not None:
-        start_ev.payload["stream_gap"] = "live source restarted: data while down is lost"
-    for p in publishers:
-        p.start()
-    writer.start()
-    if recorder:
-        recorder.start()
-    if server:
-        server.start()
-    first = Step(events=[start_ev], checkpoint=proc.checkpoint())
-    _apply_acks(proc, con, first)
-    writer.q.put((first, None, proc.state_levels()))
-    reader.start()
-    con.close()
+    # ------------------------------------------------------------------ main loop
 
-    wd = watchdog_interval_s()
-    last_wd = time.monotonic()
-    ready = False
-    error: str | None = None
-    peak = 0
-    try:
+    def loop(self) -> None:
+        """Process queue items until the source ends, fails or a signal stops it."""
+        wd = watchdog_interval_s()
+        last_wd = time.monotonic()
         while True:
             try:
-                item = in_q.get(timeout=min(wd or 0.5, 0.5))
+                item = self.in_q.get(timeout=min(wd or 0.5, 0.5))
             except queue.Empty:
                 item = None
             if wd and time.monotonic() - last_wd > wd:
                 sd_notify("WATCHDOG=1")
                 last_wd = time.monotonic()
-            metrics.set(metrics.queue_depth, in_q.qsize(), queue="source")
-            metrics.set(metrics.queue_depth, writer.q.qsize(), queue="store")
-            if writer.error is not None:
-                raise writer.error
-            if item is None:
-                continue
-            if item.kind == "block" and item.block is not None:
-                step = _block_step(proc, item, reader, inbox, writer, summary)
-                writer.q.put((step, item.arrival, proc.state_levels()))
-                for c in consumers:
-                    c.offer(("block", item.block))
-                    for row in step.rows:
-                        c.offer(("window", row, [_ev_dict(e) for e in step.events]))
-                metrics.inc(metrics.blocks)
-                metrics.set(metrics.frames_lost, reader.health.lost_frames)
-                metrics.set(metrics.decode_errors, reader.health.decode_errors)
-                for c in consumers:
-                    metrics.set(metrics.dropped, c.dropped, consumer=c.name)
-                if not ready:
-                    sd_notify("READY=1\nSTATUS=monitoring " + opts.source)
-                    ready = True
-                if summary.blocks % 64 == 0:
-                    rss = rss_bytes()
-                    peak = max(peak, rss)
-                    metrics.set(metrics.rss, rss)
-            elif item.kind == "system":
-                kind = str(item.info.pop("kind"))
-                ev = proc.system(
-                    kind, proc.position * 1000 + int(item.info.get("attempt", 0)), item.info
-                )
-                writer.q.put((Step(events=[ev]), None, proc.state_levels()))
-            elif item.kind == "error":
-                error = str(item.info.get("error"))
-                break
-            elif item.kind == "end":
-                if not stopping.is_set():
-                    step = proc.finish()
-                    summary.windows += len(step.rows)
-                    writer.q.put((step, time.perf_counter(), proc.state_levels()))
-                    for c in consumers:
-                        for row in step.rows:
-                            c.offer(("window", row, [_ev_dict(e) for e in step.events]))
-                break
-    finally:
-        finished.set()
+            self.metrics.set(self.metrics.queue_depth, self.in_q.qsize(), queue="source")
+            self.metrics.set(self.metrics.queue_depth, self.writer.q.qsize(), queue="store")
+            if self.writer.error is not None:
+                raise self.writer.error
+            if item is not None and not self._handle(item):
+                return
+
+    def _handle(self, item: Item) -> bool:
+        """One queue item; False when the run ends."""
+        proc = self.proc
+        if item.kind == "block" and item.block is not None:
+            step = _block_step(proc, item, self.reader, self.inbox, self.writer, self.summary)
+            self.writer.q.put((step, item.arrival, proc.state_levels()))
+            self._offer(step, item.block)
+            self._after_block()
+        elif item.kind == "system":
+            kind = str(item.info.pop("kind"))
+            key = proc.position * 1000 + int(item.info.get("attempt", 0))
+            ev = proc.system(kind, key, item.info)
+            self.writer.q.put((Step(events=[ev]), None, proc.state_levels()))
+        elif item.kind == "error":
+            self.error = str(item.info.get("error"))
+            return False
+        elif item.kind == "end":
+            if not self.stopping.is_set():
+                step = proc.finish()
+                self.summary.windows += len(step.rows)
+                self.writer.q.put((step, time.perf_counter(), proc.state_levels()))
+                self._offer(step, None)
+            return False
+        return True
+
+    def _offer(self, step: Step, block: Any) -> None:
+        for c in self.consumers:
+            if block is not None:
+                c.offer(("block", block))
+            for row in step.rows:
+                c.offer(("window", row, [_ev_dict(e) for e in step.events]))
+
+    def _after_block(self) -> None:
+        m, s = self.metrics, self.summary
+        m.inc(m.blocks)
+        m.set(m.frames_lost, self.reader.health.lost_frames)
+        m.set(m.decode_errors, self.reader.health.decode_errors)
+        for c in self.consumers:
+            m.set(m.dropped, c.dropped, consumer=c.name)
+        if not self._ready:
+            sd_notify("READY=1\nSTATUS=monitoring " + self.opts.source)
+            self._ready = True
+            self._first_done, self._first_end = time.perf_counter(), s.stream_s
+        elif s.stream_s > self._first_end:
+            span = time.perf_counter() - self._first_done
+            s.sustained_x = (s.stream_s - self._first_end) / max(span, 1e-9)
+        if s.blocks % 64 == 0:
+            rss = rss_bytes()
+            self.peak = max(self.peak, rss)
+            m.set(m.rss, rss)
+
+    # ------------------------------------------------------------------ shutdown
+
+    def shutdown(self) -> None:
+        """Stop the source, finish captures, persist the last step, stop the consumers."""
+        self.finished.set()
         sd_notify("STOPPING=1")
-        reader.stop()
-        for c in opts.consumers:
+        self.reader.stop()
+        for c in self.opts.consumers:
             c.close()
-        if recorder:
-            recorder.stop()
-            recorder.join(timeout=60)
-        stop_ev = proc.system(
+        if self.recorder:
+            self.recorder.stop()
+            self.recorder.join(timeout=60)
+        reason = "error" if self.error else ("signal" if self.stopping.is_set() else "source ended")
+        stop_ev = self.proc.system(
             "daemon_stop",
-            proc.runs,
+            self.proc.runs,
             {
-                "reason": "error" if error else ("signal" if stopping.is_set() else "source ended"),
-                "blocks": summary.blocks,
-                "windows": summary.windows,
-                "peak_rss_bytes": max(peak, rss_bytes()),
-                "source_health": reader.health.as_dict(),
+                "reason": reason,
+                "blocks": self.summary.blocks,
+                "windows": self.summary.windows,
+                "peak_rss_bytes": max(self.peak, rss_bytes()),
+                "source_health": self.reader.health.as_dict(),
             },
-            a=proc.position,
+            a=self.proc.position,
         )
-        final = Step(events=[*_drain(inbox), stop_ev], checkpoint=proc.checkpoint())
-        writer.q.put((final, None, proc.state_levels()))
-        writer.q.put(None)
-        writer.join(timeout=60)
-        for p in publishers:
+        final = Step(events=[*_drain(self.inbox), stop_ev], checkpoint=self.proc.checkpoint())
+        self.writer.q.put((final, None, self.proc.state_levels()))
+        self.writer.q.put(None)
+        self.writer.join(timeout=60)
+        for p in self.publishers:
             p.stop()
-        for p in publishers:
+        for p in self.publishers:
             p.join(timeout=10)
-        if server:
-            server.stop()
-        for sig, h in old_handlers.items():
+        if self.server:
+            self.server.stop()
+        for sig, h in self.old_handlers.items():
             signal.signal(sig, h)
-    if error:
-        raise EpicycleError(f"{opts.source}: {error}")
-    if writer.error is not None:
-        raise writer.error
-    summary.elapsed_s = time.perf_counter() - started
-    summary.latencies_s = writer.latencies
-    summary.peak_rss_bytes = max(peak, rss_bytes())
-    return summary
+
+    def result(self) -> RunSummary:
+        """The run summary (raises the run's error, if any)."""
+        if self.error:
+            raise EpicycleError(f"{self.opts.source}: {self.error}")
+        if self.writer.error is not None:
+            raise self.writer.error
+        s = self.summary
+        s.elapsed_s = time.perf_counter() - self.started
+        s.latencies_s = self.writer.latencies
+        s.peak_rss_bytes = max(self.peak, rss_bytes())
+        return s
 
 
 def _block_step(

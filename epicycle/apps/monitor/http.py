@@ -132,7 +132,7 @@ class HttpServer:
     def _app(self, environ: dict[str, Any], start: Callable[..., Any]) -> Iterable[bytes]:
         path = environ.get("PATH_INFO", "/")
         if path == "/metrics":
-            return self._metrics_app(environ, start)  # type: ignore[no-any-return]
+            return self._metrics_app(environ, start)
         if path == "/health":
             doc = self._health()
             code = "200 OK" if doc.get("status") == "ok" else "503 Service Unavailable"

@@ -162,7 +162,9 @@ class Recorder(threading.Thread):
         transient = dur > 0 and abs(hi - lo) / dur > self.s.transient_rpm_per_s
         if self.s.mode != "always" and (machine or transient):
             start = float(row.get("t_start_s", self._t_last) or self._t_last)
-            self.trigger("event" if machine else "transient", self._t_last, from_s=start - self.s.pre_s)
+            self.trigger(
+                "event" if machine else "transient", self._t_last, from_s=start - self.s.pre_s
+            )
         if self._writer is not None:
             ns = round(float(row.get("t_end_s", 0.0) or 0.0) * 1e9)
             self._writer.write_json("/indicators", ns, row)
@@ -170,7 +172,9 @@ class Recorder(threading.Thread):
                 "/decisions", ns, {"window": row.get("window"), "events": events}
             )
 
-    def trigger(self, reason: str, t_s: float, post_s: float | None = None, *, from_s: float) -> None:
+    def trigger(
+        self, reason: str, t_s: float, post_s: float | None = None, *, from_s: float
+    ) -> None:
         """Capture from ``from_s`` (buffered blocks) until ``post_s`` after ``t_s``."""
         until = t_s + (self.s.post_s if post_s is None else post_s)
         if self._writer is None:

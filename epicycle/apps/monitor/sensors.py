@@ -21,7 +21,6 @@ from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording, concatenate
 from epicycle.rules.sensor_health import SensorFinding, check_recording
 
-
 OVERLAP = 0.25  # fraction of a chunk repeated from the previous one
 
 

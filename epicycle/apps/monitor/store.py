@@ -187,7 +187,8 @@ def load_checkpoint(con: sqlite3.Connection, source_id: str) -> Checkpoint | Non
 
 def events(con: sqlite3.Connection, since: str | None = None) -> list[dict[str, Any]]:
     """Events oldest first; ``since`` an integer sequence number (after it) or ISO 8601 time."""
-    sql, args = "SELECT * FROM events", ()  # type: tuple[Any, ...]
+    sql = "SELECT * FROM events"
+    args: tuple[Any, ...] = ()
     if since:
         if since.isdigit():
             sql, args = sql + " WHERE seq > ?", (int(since),)

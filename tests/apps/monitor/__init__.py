@@ -41,8 +41,8 @@ def bench_signal(
 ) -> Recording:
     """The bench's ring accelerometer + 130-ppr carrier tacho + torque from ``t0_s`` on.
 
-    A planet-3 spall is present from ``fault_from_s`` to ``fault_until_s`` (None: healthy). The carrier
-    angle runs on from t = 0 so consecutive calls join seamlessly.
+    A planet-3 spall is present from ``fault_from_s`` to ``fault_until_s`` (None: healthy).
+    The carrier angle runs on from t = 0 so consecutive calls join seamlessly.
     """
     n = round(duration_s * fs_hz)
     i0 = round(t0_s * fs_hz)
@@ -64,8 +64,9 @@ def bench_signal(
     ]
     for k in range(extra_channels):
         chans.append(
-            Channel(f"acc{k + 1}", 0.5 * rng.standard_normal(n), fs_hz, "acceleration", "m/s^2",
-                    t_first)
+            Channel(
+                f"acc{k + 1}", 0.5 * rng.standard_normal(n), fs_hz, "acceleration", "m/s^2", t_first
+            )
         )
     return Recording(chans, source="simulated bench")
 

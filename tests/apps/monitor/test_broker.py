@@ -46,8 +46,11 @@ class Broker:
         self.proc: subprocess.Popen | None = None
 
     def start(self) -> None:
-        self.proc = subprocess.Popen([str(MOSQUITTO), "-c", str(self.conf)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.proc = subprocess.Popen(
+            [str(MOSQUITTO), "-c", str(self.conf)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline:
             try:
@@ -64,19 +67,20 @@ class Broker:
             self.proc = None
 
 
-def _subscriber(port: int, got: list, lock: threading.Lock):  # noqa: ANN202 - paho client
+def _subscriber(port: int, got: list, lock: threading.Lock):
     from paho.mqtt.enums import CallbackAPIVersion
     from paho.mqtt.packettypes import PacketTypes
     from paho.mqtt.properties import Properties
 
-    c = mqtt.Client(callback_api_version=CallbackAPIVersion.VERSION2, client_id="test-sub",
-                    protocol=mqtt.MQTTv5)
+    c = mqtt.Client(
+        callback_api_version=CallbackAPIVersion.VERSION2, client_id="test-sub", protocol=mqtt.MQTTv5
+    )
     c.reconnect_delay_set(min_delay=1, max_delay=2)
 
-    def on_connect(client, userdata, flags, rc, props):  # noqa: ANN001
+    def on_connect(client, userdata, flags, rc, props):
         client.subscribe("epicycle/bench/#", qos=1)
 
-    def on_message(client, userdata, msg):  # noqa: ANN001
+    def on_message(client, userdata, msg):
         props = dict(getattr(msg.properties, "UserProperty", []) or [])
         with lock:
             got.append((msg.topic, msg.payload.decode(), props.get("event_id"), msg.retain))
@@ -100,9 +104,15 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
     lock = threading.Lock()
     sub = _subscriber(port, got, lock)
     db = tmp_path / "ev.db"
-    opts = MonitorOptions(source=f"replay://{path}?rate=2", config=CONFIG, events=db,
-                          rules=rules_file, mqtt=f"127.0.0.1:{port}", machine="bench",
-                          install_signals=False)
+    opts = MonitorOptions(
+        source=f"replay://{path}?rate=2",
+        config=CONFIG,
+        events=db,
+        rules=rules_file,
+        mqtt=f"127.0.0.1:{port}",
+        machine="bench",
+        install_signals=False,
+    )
     result: dict = {}
     daemon = threading.Thread(target=lambda: result.setdefault("s", run_monitor(opts)), daemon=True)
     try:
@@ -110,8 +120,9 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
         time.sleep(4.0)
         broker.stop()
         con = store.connect(db)
-        seen_before = store.load_checkpoint(con, next(iter(
-            r[0] for r in con.execute("SELECT source_id FROM checkpoint")))).position
+        seen_before = store.load_checkpoint(
+            con, next(iter(r[0] for r in con.execute("SELECT source_id FROM checkpoint")))
+        ).position
         deadline = time.monotonic() + 90  # the alarm is raised while the broker is down
         while time.monotonic() < deadline and not [
             r for r in store.events(con) if r["kind"] == "alarm_raised"
@@ -132,7 +143,10 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
         broker.stop()
     # processing went on while the broker was down: windows and events were stored, the
     # JSONL sink kept up, only MQTT waited in the outbox
-    assert position > seen_before and raised_down and mqtt_backlog > 0 and jsonl_backlog == 0
+    assert position > seen_before
+    assert raised_down
+    assert mqtt_backlog > 0
+    assert jsonl_backlog == 0
     con = store.connect(db)
     rows = store.events(con)
     left = store.backlog(con, "mqtt")
@@ -152,8 +166,10 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
     firsts = list(dict.fromkeys(ids))
     assert [p["seq"] for p in (by_id[i] for i in firsts)] == sorted(by_id[i]["seq"] for i in firsts)
     status = [p for t, p, _, _ in got if t == "epicycle/bench/status"]
-    assert "online" in status and status[-1] == "offline"
+    assert "online" in status
+    assert status[-1] == "offline"
     states = [json.loads(p) for t, p, _, _ in got if t == "epicycle/bench/state"]
-    assert states and states[-1].get("planet3") == "alarm"  # latched, not acknowledged
+    assert states
+    assert states[-1].get("planet3") == "alarm"
     lat = result["s"].latencies_s
     assert lat  # decision latencies were measured throughout

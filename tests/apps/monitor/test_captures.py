@@ -15,8 +15,16 @@ mcap = pytest.importorskip("mcap")
 
 
 def _run(source: str, db: Path, rules: Path, record: RecordSettings | None = None) -> list[dict]:
-    run_monitor(MonitorOptions(source=source, config=CONFIG, events=db, rules=rules,
-                               record=record, install_signals=False))
+    run_monitor(
+        MonitorOptions(
+            source=source,
+            config=CONFIG,
+            events=db,
+            rules=rules,
+            record=record,
+            install_signals=False,
+        )
+    )
     con = store.connect(db)
     try:
         return store.events(con)
@@ -25,8 +33,11 @@ def _run(source: str, db: Path, rules: Path, record: RecordSettings | None = Non
 
 
 def _decisions(rows: list[dict]) -> list[tuple]:
-    return [(r["kind"], r["window_index"], r["rule"], r["indicator"], r["value"])
-            for r in rows if r["stream"] == "machine"]
+    return [
+        (r["kind"], r["window_index"], r["rule"], r["indicator"], r["value"])
+        for r in rows
+        if r["stream"] == "machine"
+    ]
 
 
 def _json_topic(path: Path, topic: str) -> list[dict]:
@@ -39,16 +50,21 @@ def _json_topic(path: Path, topic: str) -> list[dict]:
 
 def test_a_capture_replays_to_the_same_decisions(faulty_mcap, rules_file, tmp_path) -> None:
     folder = tmp_path / "captures"
-    rows = _run(f"replay://{faulty_mcap}?rate=0", tmp_path / "a.db", rules_file,
-                RecordSettings(folder, mode="always", capture_s=1e6))
+    rows = _run(
+        f"replay://{faulty_mcap}?rate=0",
+        tmp_path / "a.db",
+        rules_file,
+        RecordSettings(folder, mode="always", capture_s=1e6),
+    )
     saved = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_saved"]
     assert len(saved) == 1
     path = Path(saved[0]["path"])
     # the capture holds every window's indicators and every decision, with the run's hashes
     windows = _json_topic(path, "/indicators")
     assert len(windows) == json.loads(rows[-1]["payload_json"])["windows"]
-    logged = [e for d in _json_topic(path, "/decisions") for e in d["events"]
-              if e["stream"] == "machine"]
+    logged = [
+        e for d in _json_topic(path, "/decisions") for e in d["events"] if e["stream"] == "machine"
+    ]
     assert [(e["kind"], e["window"], e["value"]) for e in logged] == [
         (k, w, v) for k, w, _, _, v in _decisions(rows)
     ]
@@ -67,11 +83,16 @@ def test_capture_budget_is_a_fifo(healthy_mcap, rules_file, tmp_path) -> None:
     folder = tmp_path / "captures"
     budget_mb = 2.5
     db = tmp_path / "ev.db"
-    rows = _run(f"replay://{healthy_mcap}?rate=0", db, rules_file,
-                RecordSettings(folder, mode="always", capture_s=4.0, budget_mb=budget_mb))
+    rows = _run(
+        f"replay://{healthy_mcap}?rate=0",
+        db,
+        rules_file,
+        RecordSettings(folder, mode="always", capture_s=4.0, budget_mb=budget_mb),
+    )
     saved = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_saved"]
     deleted = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_deleted"]
-    assert len(saved) >= 8 and deleted
+    assert len(saved) >= 8
+    assert deleted
     files = sorted(folder.glob("*.mcap"))
     assert sum(f.stat().st_size for f in files) <= budget_mb * 1e6
     assert {Path(d["path"]).name for d in deleted}.isdisjoint({f.name for f in files})
@@ -82,16 +103,22 @@ def test_capture_budget_is_a_fifo(healthy_mcap, rules_file, tmp_path) -> None:
     con = store.connect(db)
     flags = dict(con.execute("SELECT path, deleted FROM captures").fetchall())
     con.close()
-    assert sum(flags.values()) == len(deleted) and len(flags) == len(saved)
+    assert sum(flags.values()) == len(deleted)
+    assert len(flags) == len(saved)
 
 
 def test_on_event_capture_brackets_the_alarm(faulty_mcap, rules_file, tmp_path) -> None:
     folder = tmp_path / "captures"
-    rows = _run(f"replay://{faulty_mcap}?rate=0", tmp_path / "ev.db", rules_file,
-                RecordSettings(folder, mode="on-event", pre_s=3.0, post_s=2.0))
+    rows = _run(
+        f"replay://{faulty_mcap}?rate=0",
+        tmp_path / "ev.db",
+        rules_file,
+        RecordSettings(folder, mode="on-event", pre_s=3.0, post_s=2.0),
+    )
     alarm = next(r for r in rows if r["kind"] == "alarm_raised")
     saved = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_saved"]
-    assert len(saved) == 1 and saved[0]["reason"] == "event"
+    assert len(saved) == 1
+    assert saved[0]["reason"] == "event"
     cap = saved[0]
     # from pre_s before the alarm's window to post_s after the decision (one tracking
     # segment, ≤ 5 s, after the window's end)

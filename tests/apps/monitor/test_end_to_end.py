@@ -16,8 +16,11 @@ WINDOW_S = 24 / 4.9333  # 24 carrier revolutions (the bench's default window)
 
 
 def _run(source: str, db: Path, rules: Path, **kw: object) -> list[dict]:
-    run_monitor(MonitorOptions(source=source, config=CONFIG, events=db, rules=rules,
-                               install_signals=False, **kw))  # type: ignore[arg-type]
+    run_monitor(
+        MonitorOptions(
+            source=source, config=CONFIG, events=db, rules=rules, install_signals=False, **kw
+        )
+    )  # type: ignore[arg-type]
     con = store.connect(db)
     try:
         return store.events(con)
@@ -31,8 +34,13 @@ def test_faulty_run_raises_the_alarm_on_planet_3(faulty_mcap, rules_file, tmp_pa
     raised = [r for r in machine if r["kind"] == "alarm_raised"]
     assert len(raised) == 1, machine
     alarm = raised[0]
-    assert (alarm["component"], alarm["planet"], alarm["indicator"]) == ("planet", 3, "planet3_fault_db")
-    assert alarm["value"] >= 8.0 and alarm["threshold"] == 8.0
+    assert (alarm["component"], alarm["planet"], alarm["indicator"]) == (
+        "planet",
+        3,
+        "planet3_fault_db",
+    )
+    assert alarm["value"] >= 8.0
+    assert alarm["threshold"] == 8.0
     # persistence k=2 of n=3: the second window wholly after the fault onset at the latest
     first_faulty = int(FAULT_FROM_S // WINDOW_S) + 1
     assert alarm["window_index"] <= first_faulty + 1
@@ -41,7 +49,8 @@ def test_faulty_run_raises_the_alarm_on_planet_3(faulty_mcap, rules_file, tmp_pa
     assert not [r for r in machine if r["kind"].endswith("_raised") and r["planet"] != 3]
     assert not [r for r in rows if r["kind"] == "sensor_fault"]
     kinds = [r["kind"] for r in rows]
-    assert kinds[0] == "daemon_start" and kinds[-1] == "daemon_stop"
+    assert kinds[0] == "daemon_start"
+    assert kinds[-1] == "daemon_stop"
     # every event was published to the JSONL file, in sequence order, after it was stored
     lines = [json.loads(x) for x in (tmp_path / "ev.jsonl").read_text().splitlines()]
     assert [x["id"] for x in lines] == [r["event_id"] for r in rows]
@@ -51,22 +60,51 @@ def test_healthy_run_raises_nothing(healthy_mcap, rules_file, tmp_path) -> None:
     rows = _run(f"replay://{healthy_mcap}?rate=0", tmp_path / "ev.db", rules_file)
     assert [r for r in rows if r["stream"] == "machine"] == []
     stop = json.loads(rows[-1]["payload_json"])
-    assert stop["reason"] == "source ended" and stop["windows"] == 8
+    assert stop["reason"] == "source ended"
+    assert stop["windows"] == 8
 
 
 def test_event_json_contract_and_cli(faulty_mcap, rules_file, tmp_path, capsys) -> None:
     db = tmp_path / "ev.db"
-    code = main(["monitor", "--source", f"mcap://{faulty_mcap}", "--config", str(CONFIG),
-                 "--events", str(db), "--rules", str(rules_file), "--plain-logs"])
+    code = main(
+        [
+            "monitor",
+            "--source",
+            f"mcap://{faulty_mcap}",
+            "--config",
+            str(CONFIG),
+            "--events",
+            str(db),
+            "--rules",
+            str(rules_file),
+            "--plain-logs",
+        ]
+    )
     assert code == 0
     capsys.readouterr()
     assert main(["events", str(db), "--json"]) == 0
     events = json.loads(capsys.readouterr().out)
-    keys = {"id", "stream", "kind", "level", "component", "planet", "indicator", "value",
-            "threshold", "stream_time_s", "wall_time", "window", "config_hash", "baseline_hash"}
+    keys = {
+        "id",
+        "stream",
+        "kind",
+        "level",
+        "component",
+        "planet",
+        "indicator",
+        "value",
+        "threshold",
+        "stream_time_s",
+        "wall_time",
+        "window",
+        "config_hash",
+        "baseline_hash",
+    }
     assert all(keys <= set(e) for e in events)
     alarm = next(e for e in events if e["kind"] == "alarm_raised")
-    assert alarm["level"] == "alarm" and len(alarm["id"]) == 32 and alarm["config_hash"]
+    assert alarm["level"] == "alarm"
+    assert len(alarm["id"]) == 32
+    assert alarm["config_hash"]
     assert [e["seq"] for e in events] == sorted(e["seq"] for e in events)
     # --since a sequence number: only later events
     assert main(["events", str(db), "--json", "--since", str(alarm["seq"])]) == 0
@@ -81,9 +119,20 @@ def test_event_json_contract_and_cli(faulty_mcap, rules_file, tmp_path, capsys) 
 
 
 def test_bad_input_exits_2_naming_the_problem(tmp_path, rules_file, capsys) -> None:
-    code = main(["monitor", "--source", f"replay://{tmp_path / 'missing.mcap'}", "--config",
-                 str(CONFIG), "--events", str(tmp_path / "e.db"), "--rules", str(rules_file),
-                 "--plain-logs"])
+    code = main(
+        [
+            "monitor",
+            "--source",
+            f"replay://{tmp_path / 'missing.mcap'}",
+            "--config",
+            str(CONFIG),
+            "--events",
+            str(tmp_path / "e.db"),
+            "--rules",
+            str(rules_file),
+            "--plain-logs",
+        ]
+    )
     assert code == 2
     assert "missing.mcap" in capsys.readouterr().err
     assert main(["events", str(tmp_path / "nope.db")]) == 2

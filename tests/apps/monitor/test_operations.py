@@ -33,25 +33,36 @@ def _events(db: Path) -> list[dict]:
 
 
 def _run(source: str, db: Path, rules: Path, **kw: object) -> list[dict]:
-    run_monitor(MonitorOptions(source=source, config=CONFIG, events=db, rules=rules,
-                               install_signals=False, **kw))  # type: ignore[arg-type]
+    run_monitor(
+        MonitorOptions(
+            source=source, config=CONFIG, events=db, rules=rules, install_signals=False, **kw
+        )
+    )  # type: ignore[arg-type]
     return _events(db)
 
 
 def _cli(*args: str, env: dict | None = None) -> subprocess.Popen:
     e = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", **(env or {}))
-    return subprocess.Popen([sys.executable, "-m", "epicycle.apps.cli", *args], env=e,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "epicycle.apps.cli", *args],
+        env=e,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 @pytest.fixture(scope="module")
 def transient_mcap(streams_dir: Path) -> Path:
     """Healthy, a planet-3 spall from 10 to 25 s, healthy again to 45 s."""
-    return write_mcap(streams_dir / "transient.mcap", 45.0, fault_from_s=10.0,
-                      fault_until_s=25.0, seed=13)
+    return write_mcap(
+        streams_dir / "transient.mcap", 45.0, fault_from_s=10.0, fault_until_s=25.0, seed=13
+    )
 
 
-def test_ack_round_trip_clears_a_latched_alarm(transient_mcap, rules_file, tmp_path, capsys) -> None:
+def test_ack_round_trip_clears_a_latched_alarm(
+    transient_mcap, rules_file, tmp_path, capsys
+) -> None:
     db = tmp_path / "ev.db"
     src = f"replay://{transient_mcap}?rate=0"
     rows = _run(src, db, rules_file)
@@ -67,16 +78,17 @@ def test_ack_round_trip_clears_a_latched_alarm(transient_mcap, rules_file, tmp_p
     assert "not a raised" in capsys.readouterr().err
     # the next run on the same DB and source resumes at the end and applies the request
     after = _run(src, db, rules_file)
-    new = after[len(rows):]
+    new = after[len(rows) :]
     kinds = [r["kind"] for r in new if r["stream"] == "machine"]
     assert kinds == ["acknowledged", "level_cleared"]
     ack = next(r for r in new if r["kind"] == "acknowledged")
     detail = json.loads(ack["payload_json"])
-    assert detail["acknowledges"] == alarm["event_id"] and detail["by"] == "tester"
+    assert detail["acknowledges"] == alarm["event_id"]
+    assert detail["by"] == "tester"
     assert ack["level"] == "healthy"
     # applied once: a third run adds only its own start/stop
     third = _run(src, db, rules_file)
-    assert {r["kind"] for r in third[len(after):]} <= LIFECYCLE
+    assert {r["kind"] for r in third[len(after) :]} <= LIFECYCLE
 
 
 def test_ack_while_still_in_alarm_keeps_the_level(faulty_mcap, rules_file, tmp_path) -> None:
@@ -87,24 +99,38 @@ def test_ack_while_still_in_alarm_keeps_the_level(faulty_mcap, rules_file, tmp_p
     con = store.connect(db)
     store.request_ack(con, alarm["event_id"], "op")
     con.close()
-    new = _run(src, db, rules_file)[len(rows):]
+    new = _run(src, db, rules_file)[len(rows) :]
     ack = next(r for r in new if r["kind"] == "acknowledged")
     assert ack["level"] == "alarm"  # still faulty: nothing to clear
     assert "level_cleared" not in [r["kind"] for r in new]
 
 
 def _table(rows: list[dict]) -> list[tuple]:
-    return [(r["event_id"], r["kind"], r["window_index"], r["value"]) for r in rows
-            if r["kind"] not in LIFECYCLE]
+    return [
+        (r["event_id"], r["kind"], r["window_index"], r["value"])
+        for r in rows
+        if r["kind"] not in LIFECYCLE
+    ]
 
 
-def test_kill_9_and_restart_gives_the_uninterrupted_table(transient_mcap, rules_file, tmp_path) -> None:
+def test_kill_9_and_restart_gives_the_uninterrupted_table(
+    transient_mcap, rules_file, tmp_path
+) -> None:
     src = f"replay://{transient_mcap}?rate=0"
     reference = _table(_run(src, tmp_path / "ref.db", rules_file))
     assert any(k == "alarm_raised" for _, k, _, _ in reference)
     db = tmp_path / "ev.db"
-    args = ["monitor", "--source", src, "--config", str(CONFIG), "--events", str(db),
-            "--rules", str(rules_file)]
+    args = [
+        "monitor",
+        "--source",
+        src,
+        "--config",
+        str(CONFIG),
+        "--events",
+        str(db),
+        "--rules",
+        str(rules_file),
+    ]
     proc = _cli(*args)
     deadline = time.monotonic() + 120
     position = 0
@@ -125,7 +151,7 @@ def test_kill_9_and_restart_gives_the_uninterrupted_table(transient_mcap, rules_
     partial = _events(db)
     assert partial[-1]["kind"] != "daemon_stop"  # really killed mid-run
     rest = _cli(*args)
-    out, err = rest.communicate(timeout=300)
+    _out, err = rest.communicate(timeout=300)
     assert rest.returncode == 0, err
     rows = _events(db)
     assert _table(rows) == reference
@@ -159,7 +185,9 @@ def test_health_metrics_notify_and_sigterm_on_a_growing_file(rules_file, tmp_pat
 
     path = tmp_path / "live.mcap"
     rec = bench_signal(0.0, 6.0, 20480.0, seed=3)
-    blocks = [rec.slice_time(a / 20480.0, (a + 4096) / 20480.0 - 1e-7) for a in range(0, 6 * 20480, 4096)]
+    blocks = [
+        rec.slice_time(a / 20480.0, (a + 4096) / 20480.0 - 1e-7) for a in range(0, 6 * 20480, 4096)
+    ]
     writer = BlockWriter(path, blocks[0], block_s=0.2, chunk_bytes=1 << 12)
     sock_path = tmp_path / "notify.sock"
     notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
@@ -167,10 +195,22 @@ def test_health_metrics_notify_and_sigterm_on_a_growing_file(rules_file, tmp_pat
     notify.settimeout(0.2)
     port = _free_port()
     db = tmp_path / "ev.db"
-    proc = _cli("monitor", "--source", f"mcap://{path}?follow=1&idle=120&poll=0.05",
-                "--config", str(CONFIG), "--events", str(db), "--rules", str(rules_file),
-                "--http", f"127.0.0.1:{port}", "--stall-s", "1.5",
-                env={"NOTIFY_SOCKET": str(sock_path), "WATCHDOG_USEC": "400000"})
+    proc = _cli(
+        "monitor",
+        "--source",
+        f"mcap://{path}?follow=1&idle=120&poll=0.05",
+        "--config",
+        str(CONFIG),
+        "--events",
+        str(db),
+        "--rules",
+        str(rules_file),
+        "--http",
+        f"127.0.0.1:{port}",
+        "--stall-s",
+        "1.5",
+        env={"NOTIFY_SOCKET": str(sock_path), "WATCHDOG_USEC": "400000"},
+    )
     messages: list[str] = []
 
     def drain() -> None:
@@ -200,18 +240,20 @@ def test_health_metrics_notify_and_sigterm_on_a_growing_file(rules_file, tmp_pat
             time.sleep(0.3)
             drain()
             code, body = _get(f"http://127.0.0.1:{port}/health")
-        assert code == 503 and json.loads(body)["status"] == "stalled"
+        assert code == 503
+        assert json.loads(body)["status"] == "stalled"
         _, text = _get(f"http://127.0.0.1:{port}/metrics")
         fams = {f.name: f for f in text_string_to_metric_families(text)}
-        blocks_total = next(s.value for s in fams["epicycle_blocks"].samples
-                            if s.name == "epicycle_blocks_total")
+        blocks_total = next(
+            s.value for s in fams["epicycle_blocks"].samples if s.name == "epicycle_blocks_total"
+        )
         assert blocks_total == 20  # every block written was processed, none twice
         assert "epicycle_decision_latency_seconds" in fams
         assert {"epicycle_queue_depth", "epicycle_outbox_backlog", "epicycle_events"} <= set(fams)
         assert _get(f"http://127.0.0.1:{port}/nope")[0] == 404
     finally:
         proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=60)
+        _out, err = proc.communicate(timeout=60)
         writer.close()
     drain()
     notify.close()
@@ -223,4 +265,5 @@ def test_health_metrics_notify_and_sigterm_on_a_growing_file(rules_file, tmp_pat
     assert json.loads(rows[-1]["payload_json"])["reason"] == "signal"
     # the logs on stderr are JSON lines
     logs = [json.loads(line) for line in err.splitlines() if line.startswith("{")]
-    assert logs and all({"ts", "level", "logger", "msg"} <= set(x) for x in logs)
+    assert logs
+    assert all({"ts", "level", "logger", "msg"} <= set(x) for x in logs)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from tests.apps.monitor.conftest import CONFIG
 FAULT_S = (12.0, 20.0)
 
 
-def _edit(name: str, fn):  # noqa: ANN001, ANN202 - small test helper
+def _edit(name: str, fn):
     def modify(rec: Recording) -> Recording:
         chans = []
         for c in rec.channels.values():
@@ -29,8 +28,9 @@ def _edit(name: str, fn):  # noqa: ANN001, ANN202 - small test helper
                 if on.any():
                     x = c.samples.copy()
                     x[on] = fn(x[on], t[on])
-                    c = Channel(c.name, x, c.fs_hz, c.quantity, c.unit, c.t0_s, None,
-                                gaps_from_nan(x))
+                    c = Channel(
+                        c.name, x, c.fs_hz, c.quantity, c.unit, c.t0_s, None, gaps_from_nan(x)
+                    )
             chans.append(c)
         return Recording(chans, rec.start_time, rec.source)
 
@@ -58,14 +58,23 @@ CASES = {  # check: (channel, injection, span of the fault, s)
 
 
 @pytest.mark.parametrize("check", sorted(CASES))
-def test_sensor_faults_are_sensor_events_not_gear_alarms(check, rules_file, streams_dir, tmp_path) -> None:
+def test_sensor_faults_are_sensor_events_not_gear_alarms(
+    check, rules_file, streams_dir, tmp_path
+) -> None:
     channel, fn, span = CASES[check]
     path = streams_dir / f"sensor_{check}.mcap"
     if not path.exists():
         write_mcap(path, 30.0, seed=21, modify=_edit(channel, fn))
     db = tmp_path / "ev.db"
-    run_monitor(MonitorOptions(source=f"replay://{path}?rate=0", config=CONFIG, events=db,
-                               rules=rules_file, install_signals=False))
+    run_monitor(
+        MonitorOptions(
+            source=f"replay://{path}?rate=0",
+            config=CONFIG,
+            events=db,
+            rules=rules_file,
+            install_signals=False,
+        )
+    )
     con = store.connect(db)
     rows = store.events(con)
     con.close()
@@ -77,7 +86,8 @@ def test_sensor_faults_are_sensor_events_not_gear_alarms(check, rules_file, stre
     first = min(r["t_stream_s"] for r in faults)
     assert span[0] <= first <= span[1] + 1.0  # found in the chunk (1 s) holding it
     restored = [r for r in rows if r["kind"] == "sensor_restored"]
-    assert restored and span[1] <= min(r["t_stream_s"] for r in restored) <= span[1] + 2.0
+    assert restored
+    assert span[1] <= min(r["t_stream_s"] for r in restored) <= span[1] + 2.0
     assert not [r for r in rows if r["kind"].endswith("_raised")]
     gated = [json.loads(r["payload_json"])["reason"] for r in rows if r["kind"] == "not_judged"]
     # lost samples and lost pulses make the order tracker restart its windows (none spans
@@ -86,19 +96,34 @@ def test_sensor_faults_are_sensor_events_not_gear_alarms(check, rules_file, stre
         assert any(g.startswith("sensor:") for g in gated), (gated, [r["kind"] for r in rows])
 
 
-def test_sensor_gating_suppresses_alarms_of_a_faulty_gearbox(rules_file, streams_dir, tmp_path) -> None:
+def test_sensor_gating_suppresses_alarms_of_a_faulty_gearbox(
+    rules_file, streams_dir, tmp_path
+) -> None:
     """The same flat line on a gearbox with a spall: the overlapping windows are not judged."""
     path = streams_dir / "sensor_flat_faulty.mcap"
-    write_mcap(path, 30.0, seed=22, fault_from_s=0.0,
-               modify=_edit("acc_ring", lambda x, t: np.full_like(x, 0.25)))
+    write_mcap(
+        path,
+        30.0,
+        seed=22,
+        fault_from_s=0.0,
+        modify=_edit("acc_ring", lambda x, t: np.full_like(x, 0.25)),
+    )
     db = tmp_path / "ev.db"
-    run_monitor(MonitorOptions(source=f"replay://{path}?rate=0", config=CONFIG, events=db,
-                               rules=rules_file, install_signals=False))
+    run_monitor(
+        MonitorOptions(
+            source=f"replay://{path}?rate=0",
+            config=CONFIG,
+            events=db,
+            rules=rules_file,
+            install_signals=False,
+        )
+    )
     con = store.connect(db)
     rows = store.events(con)
     con.close()
     alarms = [r for r in rows if r["kind"] == "alarm_raised"]
-    assert alarms and all(r["planet"] == 3 for r in alarms)
+    assert alarms
+    assert all(r["planet"] == 3 for r in alarms)
     spans = [r["t_stream_s"] for r in rows if r["kind"] == "sensor_fault"]
     assert spans
     # no alarm is raised by a window that ends inside the flat line
@@ -115,7 +140,9 @@ def _daq(rec: Recording) -> Recording:
     return Recording(chans, source="daq")
 
 
-def test_dropped_duplicated_reordered_can_frames_are_counted_and_survived(rules_file, tmp_path) -> None:
+def test_dropped_duplicated_reordered_can_frames_are_counted_and_survived(
+    rules_file, tmp_path
+) -> None:
     can = pytest.importorskip("can")
     from epicycle.acquisition import dbc
 
@@ -123,14 +150,20 @@ def test_dropped_duplicated_reordered_can_frames_are_counted_and_survived(rules_
     rec = _daq(bench_signal(0.0, 14.0, fs, seed=5, extra_channels=3))
     q = 2.0**-17 * dbc.STANDARD_GRAVITY_M_PER_S2
     rec = Recording(
-        [Channel(c.name, np.round(c.samples / q) * q, c.fs_hz, c.quantity, c.unit, c.t0_s)
-         if c.quantity == "acceleration" else c for c in rec.channels.values()],
+        [
+            Channel(c.name, np.round(c.samples / q) * q, c.fs_hz, c.quantity, c.unit, c.t0_s)
+            if c.quantity == "acceleration"
+            else c
+            for c in rec.channels.values()
+        ],
         source="daq",
     )
     frames = dbc.encode_recording(rec)
     rng = np.random.default_rng(3)
     drop = set(rng.choice(np.arange(2000, len(frames) - 2000), size=6, replace=False).tolist())
-    dup = set(rng.choice(np.arange(2000, len(frames) - 2000), size=4, replace=False).tolist()) - drop
+    dup = (
+        set(rng.choice(np.arange(2000, len(frames) - 2000), size=4, replace=False).tolist()) - drop
+    )
     out = []
     for i, m in enumerate(frames):
         if i in drop:
@@ -142,14 +175,19 @@ def test_dropped_duplicated_reordered_can_frames_are_counted_and_survived(rules_
         out[k], out[k + 1] = out[k + 1], out[k]
     channel = "epicycle-monitor-test"
     db = tmp_path / "ev.db"
-    opts = MonitorOptions(source=f"can://virtual/{channel}?idle=2", config=CONFIG, events=db,
-                          rules=rules_file, install_signals=False)
+    opts = MonitorOptions(
+        source=f"can://virtual/{channel}?idle=2",
+        config=CONFIG,
+        events=db,
+        rules=rules_file,
+        install_signals=False,
+    )
     result: dict = {}
 
     def run() -> None:
         try:
             result["summary"] = run_monitor(opts)
-        except BaseException as err:  # noqa: BLE001 - reported below
+        except BaseException as err:
             result["error"] = err
 
     daemon = threading.Thread(target=run, daemon=True)
@@ -169,7 +207,8 @@ def test_dropped_duplicated_reordered_can_frames_are_counted_and_survived(rules_
             if i % 400 == 0:
                 time.sleep(0.02)  # paced a few times faster than real time
     daemon.join(timeout=180)
-    assert not daemon.is_alive() and "error" not in result, result
+    assert not daemon.is_alive()
+    assert "error" not in result, result
     con = store.connect(db)
     rows = store.events(con)
     con.close()
