@@ -92,11 +92,15 @@ def write_stream(path: Path, duration_s: float, block: int = 4096) -> None:
     seq, t = 0, 0.0
     while t < duration_s - 1e-9:
         rec = _chunk(t, min(10.0, duration_s - t), duration_s / 2, rng)
-        first = rec["acc_ring"]
-        for a in range(0, first.n_samples, block):
-            lo = first.t0_s + a / FS_HZ
-            hi = first.t0_s + min(a + block, first.n_samples) / FS_HZ
-            piece = rec.slice_time(lo, hi - 0.1 / FS_HZ)
+        i0, n = round(t * FS_HZ), rec["acc_ring"].n_samples
+        for a in range(0, n, block):
+            b = min(a + block, n)
+            piece = Recording(
+                [
+                    Channel(c.name, c.samples[a:b], FS_HZ, c.quantity, c.unit, (i0 + a) / FS_HZ)
+                    for c in rec.channels.values()
+                ]
+            )
             if writer is None:
                 writer = BlockWriter(path, piece, block_s=block / FS_HZ)
             writer.write_block(piece, seq)

@@ -358,6 +358,11 @@ class _Daemon:
             self.error = str(item.info.get("error"))
             return False
         elif item.kind == "end":
+            if item.skipped:
+                ev = _skipped_event(proc, item)
+                self.writer.q.put(
+                    (Step(events=[ev], checkpoint=proc.checkpoint()), None, proc.state_levels())
+                )
             if not self.stopping.is_set():
                 step = proc.finish()
                 self.summary.windows += len(step.rows)
@@ -455,21 +460,7 @@ def _block_step(
     assert block is not None
     extra = _drain(inbox)
     if item.skipped:
-        span = item.skipped_span or (0.0, 0.0)
-        extra.append(
-            proc.system(
-                "windows_skipped",
-                item.position,
-                {
-                    "blocks_skipped": item.skipped,
-                    "from_s": span[0],
-                    "to_s": span[1],
-                    "reason": "processing behind the live source",
-                },
-                t_s=span[0],
-                value=float(item.skipped),
-            )
-        )
+        extra.append(_skipped_event(proc, item))
     lost = proc.frames_lost_event(reader.health.lost_frames, item.position)
     if lost is not None:
         extra.append(lost)
@@ -483,6 +474,22 @@ def _block_step(
     if step.events and step.checkpoint is None:
         step.checkpoint = proc.checkpoint()
     return step
+
+
+def _skipped_event(proc: Processor, item: Item) -> Event:
+    span = item.skipped_span or (0.0, 0.0)
+    return proc.system(
+        "windows_skipped",
+        item.position,
+        {
+            "blocks_skipped": item.skipped,
+            "from_s": span[0],
+            "to_s": span[1],
+            "reason": "processing behind the live source",
+        },
+        t_s=span[0],
+        value=float(item.skipped),
+    )
 
 
 def _apply_acks(proc: Processor, con: Any, step: Step) -> None:

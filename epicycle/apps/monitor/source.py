@@ -122,11 +122,19 @@ class SourceReader(threading.Thread):
                 continue
             finally:
                 self._source.close()
-            if not self.live or self.stop_event.is_set() or "idle=" in self.uri:
-                break  # a live source given ``idle=S`` ends the run after S s of silence
+            if (
+                not self.live
+                or self.stop_event.is_set()
+                or "idle=" in self.uri  # a bus given ``idle=S`` ends after S s of silence
+                or self.uri.startswith("mcap:")  # a followed file ends at its footer
+            ):
+                break
             self._system("source_disconnected", attempt, {"error": "stream ended"})
             self.stop_event.wait(delay)
-        self._put(Item("end", position=position))
+        # blocks skipped after the last delivered one are reported with the end
+        self._put(
+            Item("end", position=position, skipped=self._skipped, skipped_span=self._skipped_span)
+        )
 
     def _system(self, kind: str, attempt: int, info: dict[str, Any]) -> None:
         (log.info if kind == "source_connected" else log.warning)("%s: %s %s", self.uri, kind, info)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from epicycle.acquisition.units import gaps_from_nan
 from epicycle.core import Channel, Recording
 from tests.pipeline_tsa import Defects, ring_sensor_model
 
@@ -71,6 +72,17 @@ def bench_signal(
     return Recording(chans, source="simulated bench")
 
 
+def _block(rec: Recording, a: int, b: int, t0_s: float) -> Recording:
+    """Samples a…b of every channel (one rate) by index: time-based slicing of a long stream
+    can lose a sample to rounding far from t = 0."""
+    chans = [
+        Channel(c.name, c.samples[a:b], c.fs_hz, c.quantity, c.unit, t0_s, c.sensor,
+                gaps_from_nan(c.samples[a:b]))
+        for c in rec.channels.values()
+    ]
+    return Recording(chans, rec.start_time, rec.source)
+
+
 def write_mcap(
     path: Path,
     duration_s: float,
@@ -92,11 +104,10 @@ def write_mcap(
         rec = bench_signal(t, d, fs_hz, **kwargs)  # type: ignore[arg-type]
         if modify is not None:
             rec = modify(rec)  # type: ignore[operator]
-        first = rec["acc_ring"]
-        for a in range(0, first.n_samples, block_samples):
-            lo = first.t0_s + a / fs_hz
-            hi = first.t0_s + min(a + block_samples, first.n_samples) / fs_hz
-            block = rec.slice_time(lo, hi - 0.1 / fs_hz)
+        i0 = round(t * fs_hz)
+        n = next(iter(rec.channels.values())).n_samples
+        for a in range(0, n, block_samples):
+            block = _block(rec, a, min(a + block_samples, n), (i0 + a) / fs_hz)
             if writer is None:
                 writer = BlockWriter(path, block, block_s=block_samples / fs_hz)
             writer.write_block(block, seq)

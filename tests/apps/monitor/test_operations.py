@@ -267,3 +267,47 @@ def test_health_metrics_notify_and_sigterm_on_a_growing_file(rules_file, tmp_pat
     logs = [json.loads(line) for line in err.splitlines() if line.startswith("{")]
     assert logs
     assert all({"ts", "level", "logger", "msg"} <= set(x) for x in logs)
+
+
+def test_a_live_source_too_fast_for_processing_skips_windows_explicitly(
+    healthy_mcap, rules_file, tmp_path, monkeypatch
+) -> None:
+    """A live bus that delivers blocks faster than they are processed: blocks are skipped
+    and reported (windows_skipped), never buffered without bound."""
+    from epicycle.acquisition import registry
+    from epicycle.acquisition.base import StreamHealth
+    from epicycle.acquisition.mcap_io import iter_blocks
+
+    blocks = list(iter_blocks(healthy_mcap))
+
+    class Flood:  # a bus whose frames all arrive at once (processing cannot keep up)
+        def __init__(self, uri: str) -> None:
+            self.uri, self.health = uri, StreamHealth()
+
+        def __iter__(self):  # noqa: ANN204
+            yield from blocks
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(registry, "open_stream", lambda uri, config=None: Flood(uri))
+    db = tmp_path / "ev.db"
+    summary = run_monitor(
+        MonitorOptions(
+            source="can://virtual/flood?idle=1",
+            config=CONFIG,
+            events=db,
+            rules=rules_file,
+            install_signals=False,
+            queue_blocks=2,
+        )
+    )
+    rows = _events(db)
+    skipped = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "windows_skipped"]
+    assert skipped
+    reported = sum(s["blocks_skipped"] for s in skipped)
+    # every block was processed or reported skipped, except a trailing skip with no block after
+    assert len(blocks) - 2 * 4 <= summary.blocks + reported <= len(blocks)
+    assert summary.blocks < len(blocks) // 2
+    assert all(s["to_s"] > s["from_s"] for s in skipped)
+    assert rows[-1]["kind"] == "daemon_stop"
