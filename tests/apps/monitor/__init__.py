@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -10,6 +11,8 @@ from epicycle.acquisition.units import gaps_from_nan
 from epicycle.core import Channel, Recording
 from tests.pipeline_tsa import Defects, ring_sensor_model
 
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "configs" / "cantabria_b2b.toml"
 CARRIER_HZ = 4.9333
 FAULT = Defects(planet=3)
 
@@ -76,8 +79,16 @@ def _block(rec: Recording, a: int, b: int, t0_s: float) -> Recording:
     """Samples a…b of every channel (one rate) by index: time-based slicing of a long stream
     can lose a sample to rounding far from t = 0."""
     chans = [
-        Channel(c.name, c.samples[a:b], c.fs_hz, c.quantity, c.unit, t0_s, c.sensor,
-                gaps_from_nan(c.samples[a:b]))
+        Channel(
+            c.name,
+            c.samples[a:b],
+            c.fs_hz,
+            c.quantity,
+            c.unit,
+            t0_s,
+            c.sensor,
+            gaps_from_nan(c.samples[a:b]),
+        )
         for c in rec.channels.values()
     ]
     return Recording(chans, rec.start_time, rec.source)
@@ -116,3 +127,26 @@ def write_mcap(
     assert writer is not None
     writer.close()
     return path
+
+
+def stored_events(db: Path) -> list[dict[str, Any]]:
+    """The events table, oldest first."""
+    from epicycle.apps.monitor import store
+
+    con = store.connect(db)
+    try:
+        return store.events(con)
+    finally:
+        con.close()
+
+
+def run_events(source: str, db: Path, rules: Path, **kw: Any) -> list[dict[str, Any]]:
+    """Run the monitor in-process on ``source`` (bench config) and return its event table."""
+    from epicycle.apps.monitor import MonitorOptions, run_monitor
+
+    run_monitor(
+        MonitorOptions(
+            source=source, config=CONFIG, events=db, rules=rules, install_signals=False, **kw
+        )
+    )
+    return stored_events(db)

@@ -6,13 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from tests.apps.monitor import RULES_TOML, write_mcap
+from tests.apps.monitor import CONFIG, ROOT, RULES_TOML, write_mcap
 
 pytest.importorskip("mcap")
 pytest.importorskip("epicycle.pipeline.resample")
 
-ROOT = Path(__file__).resolve().parents[3]
-CONFIG = ROOT / "configs" / "cantabria_b2b.toml"
+__all__ = ["CONFIG", "ROOT"]
 DURATION_S = 40.0
 FAULT_FROM_S = 20.0
 

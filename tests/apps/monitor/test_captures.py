@@ -7,29 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from epicycle.apps.monitor import MonitorOptions, run_monitor, store
+from epicycle.apps.monitor import store
 from epicycle.apps.monitor.recorder import RecordSettings
-from tests.apps.monitor.conftest import CONFIG
+from tests.apps.monitor import run_events as _run
 
 mcap = pytest.importorskip("mcap")
-
-
-def _run(source: str, db: Path, rules: Path, record: RecordSettings | None = None) -> list[dict]:
-    run_monitor(
-        MonitorOptions(
-            source=source,
-            config=CONFIG,
-            events=db,
-            rules=rules,
-            record=record,
-            install_signals=False,
-        )
-    )
-    con = store.connect(db)
-    try:
-        return store.events(con)
-    finally:
-        con.close()
 
 
 def _decisions(rows: list[dict]) -> list[tuple]:
@@ -54,7 +36,7 @@ def test_a_capture_replays_to_the_same_decisions(faulty_mcap, rules_file, tmp_pa
         f"replay://{faulty_mcap}?rate=0",
         tmp_path / "a.db",
         rules_file,
-        RecordSettings(folder, mode="always", capture_s=1e6),
+        record=RecordSettings(folder, mode="always", capture_s=1e6),
     )
     saved = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_saved"]
     assert len(saved) == 1
@@ -87,7 +69,7 @@ def test_capture_budget_is_a_fifo(healthy_mcap, rules_file, tmp_path) -> None:
         f"replay://{healthy_mcap}?rate=0",
         db,
         rules_file,
-        RecordSettings(folder, mode="always", capture_s=4.0, budget_mb=budget_mb),
+        record=RecordSettings(folder, mode="always", capture_s=4.0, budget_mb=budget_mb),
     )
     saved = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_saved"]
     deleted = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_deleted"]
@@ -113,7 +95,7 @@ def test_on_event_capture_brackets_the_alarm(faulty_mcap, rules_file, tmp_path) 
         f"replay://{faulty_mcap}?rate=0",
         tmp_path / "ev.db",
         rules_file,
-        RecordSettings(folder, mode="on-event", pre_s=3.0, post_s=2.0),
+        record=RecordSettings(folder, mode="on-event", pre_s=3.0, post_s=2.0),
     )
     alarm = next(r for r in rows if r["kind"] == "alarm_raised")
     saved = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "capture_saved"]

@@ -3,29 +3,16 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
 from epicycle.apps.cli import main
-from epicycle.apps.monitor import MonitorOptions, run_monitor, store
+from epicycle.apps.monitor import store
 from epicycle.apps.monitor.events import to_json
+from tests.apps.monitor import run_events as _run
 from tests.apps.monitor.conftest import CONFIG, FAULT_FROM_S
 
 WINDOW_S = 24 / 4.9333  # 24 carrier revolutions (the bench's default window)
-
-
-def _run(source: str, db: Path, rules: Path, **kw: object) -> list[dict]:
-    run_monitor(
-        MonitorOptions(
-            source=source, config=CONFIG, events=db, rules=rules, install_signals=False, **kw
-        )
-    )  # type: ignore[arg-type]
-    con = store.connect(db)
-    try:
-        return store.events(con)
-    finally:
-        con.close()
 
 
 def test_faulty_run_raises_the_alarm_on_planet_3(faulty_mcap, rules_file, tmp_path) -> None:

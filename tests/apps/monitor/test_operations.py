@@ -19,26 +19,11 @@ import pytest
 from epicycle.apps.cli import main
 from epicycle.apps.monitor import MonitorOptions, run_monitor, store
 from tests.apps.monitor import bench_signal, write_mcap
+from tests.apps.monitor import run_events as _run
+from tests.apps.monitor import stored_events as _events
 from tests.apps.monitor.conftest import CONFIG, ROOT
 
 LIFECYCLE = {"daemon_start", "daemon_stop", "source_connected"}
-
-
-def _events(db: Path) -> list[dict]:
-    con = store.connect(db)
-    try:
-        return store.events(con)
-    finally:
-        con.close()
-
-
-def _run(source: str, db: Path, rules: Path, **kw: object) -> list[dict]:
-    run_monitor(
-        MonitorOptions(
-            source=source, config=CONFIG, events=db, rules=rules, install_signals=False, **kw
-        )
-    )  # type: ignore[arg-type]
-    return _events(db)
 
 
 def _cli(*args: str, env: dict | None = None) -> subprocess.Popen:
@@ -284,7 +269,7 @@ def test_a_live_source_too_fast_for_processing_skips_windows_explicitly(
         def __init__(self, uri: str) -> None:
             self.uri, self.health = uri, StreamHealth()
 
-        def __iter__(self):  # noqa: ANN204
+        def __iter__(self):
             yield from blocks
 
         def close(self) -> None:

@@ -12,7 +12,7 @@ import pytest
 from epicycle.acquisition.units import gaps_from_nan
 from epicycle.apps.monitor import MonitorOptions, run_monitor, store
 from epicycle.core import Channel, Recording
-from tests.apps.monitor import bench_signal, write_mcap
+from tests.apps.monitor import bench_signal, run_events, write_mcap
 from tests.apps.monitor.conftest import CONFIG
 
 FAULT_S = (12.0, 20.0)
@@ -66,18 +66,7 @@ def test_sensor_faults_are_sensor_events_not_gear_alarms(
     if not path.exists():
         write_mcap(path, 30.0, seed=21, modify=_edit(channel, fn))
     db = tmp_path / "ev.db"
-    run_monitor(
-        MonitorOptions(
-            source=f"replay://{path}?rate=0",
-            config=CONFIG,
-            events=db,
-            rules=rules_file,
-            install_signals=False,
-        )
-    )
-    con = store.connect(db)
-    rows = store.events(con)
-    con.close()
+    rows = run_events(f"replay://{path}?rate=0", db, rules_file)
     faults = [r for r in rows if r["kind"] == "sensor_fault"]
     assert faults, [r["kind"] for r in rows]
     assert {json.loads(r["payload_json"])["check"] for r in faults} == {check}
@@ -109,18 +98,7 @@ def test_sensor_gating_suppresses_alarms_of_a_faulty_gearbox(
         modify=_edit("acc_ring", lambda x, t: np.full_like(x, 0.25)),
     )
     db = tmp_path / "ev.db"
-    run_monitor(
-        MonitorOptions(
-            source=f"replay://{path}?rate=0",
-            config=CONFIG,
-            events=db,
-            rules=rules_file,
-            install_signals=False,
-        )
-    )
-    con = store.connect(db)
-    rows = store.events(con)
-    con.close()
+    rows = run_events(f"replay://{path}?rate=0", db, rules_file)
     alarms = [r for r in rows if r["kind"] == "alarm_raised"]
     assert alarms
     assert all(r["planet"] == 3 for r in alarms)
