@@ -57,6 +57,10 @@ class MonitorOptions:
     window_revs: int | None = None
     hop_revs: int | None = None
     stall_s: float = 10.0
+    #: undelivered events of one sink above which an ``outbox_backlog`` event is raised
+    backlog_events: int = 1000
+    #: set it to stop the run as SIGTERM does (embedding, tests)
+    stop: threading.Event | None = None
     queue_blocks: int = 64
     install_signals: bool = True
     consumers: list[DropQueue] = field(default_factory=list)
@@ -102,6 +106,7 @@ class _StoreThread(threading.Thread):
         self.db, self.info, self.metrics, self.publishers = db, info, metrics, publishers
         self.acks: collections.deque[tuple[int, dict[str, Any] | None, str]] = collections.deque()
         self.db_ok = True
+        self.db_errors: collections.deque[str] = collections.deque()
         self.error: BaseException | None = None
         self._seen_acks: set[int] = set()
         self.latencies: list[float] = []
@@ -125,13 +130,17 @@ class _StoreThread(threading.Thread):
             con.close()
 
     def _commit(self, con: Any, step: Step, arrival: float | None, levels: dict[str, str]) -> None:
+        last = ""
         for attempt in range(5):
             try:
                 store.commit(con, step.events, self.info, step.checkpoint, step.acks_applied)
+                if not self.db_ok:  # recovered: the failure becomes an event of its own
+                    self.db_errors.append(last)
                 self.db_ok = True
                 break
             except Exception as err:  # disk full, locked: report, retry, never drop silently
                 self.db_ok = False
+                last = f"{type(err).__name__}: {err}"
                 log.error("database error (attempt %d): %s", attempt + 1, err)
                 time.sleep(0.2 * (attempt + 1))
         else:
@@ -260,6 +269,8 @@ class _Daemon:
         self.error: str | None = None
         self.peak = 0
         self._first_done, self._first_end, self._ready = 0.0, 0.0, False
+        self._dropped_seen: dict[str, int] = {}
+        self._backlog_high: dict[str, bool] = {}
         self._start(con, restarted_live=self.live and cp is not None)
         con.close()
 
@@ -338,6 +349,13 @@ class _Daemon:
             self.metrics.set(self.metrics.queue_depth, self.writer.q.qsize(), queue="store")
             if self.writer.error is not None:
                 raise self.writer.error
+            if (
+                self.opts.stop is not None
+                and self.opts.stop.is_set()
+                and not self.stopping.is_set()
+            ):
+                self.stopping.set()
+                self.reader.stop()
             if item is not None and not self._handle(item):
                 return
 
@@ -385,6 +403,8 @@ class _Daemon:
         m.set(m.decode_errors, self.reader.health.decode_errors)
         for c in self.consumers:
             m.set(m.dropped, c.dropped, consumer=c.name)
+        if s.blocks % 16 == 0:
+            self._watch_consumers()
         if not self._ready:
             sd_notify("READY=1\nSTATUS=monitoring " + self.opts.source)
             self._ready = True
@@ -396,6 +416,26 @@ class _Daemon:
             rss = rss_bytes()
             self.peak = max(self.peak, rss)
             m.set(m.rss, rss)
+
+    def _watch_consumers(self) -> None:
+        """System events for consumer drops, outbox backlogs and recovered database errors."""
+        proc, pos = self.proc, self.proc.position
+        for c in self.consumers:
+            seen = self._dropped_seen.get(c.name, 0)
+            if c.dropped > seen:
+                kind = "viewer_dropped" if c.name == "viewer" else "consumer_dropped"
+                self._dropped_seen[c.name] = c.dropped
+                payload = {"consumer": c.name, "dropped": c.dropped - seen, "total": c.dropped}
+                self.inbox.append(proc.system(kind, pos, payload, a=c.name))
+        for p in self.publishers:
+            high = p.backlog > self.opts.backlog_events
+            if high != self._backlog_high.get(p.sink, False):
+                self._backlog_high[p.sink] = high
+                payload = {"sink": p.sink, "backlog": p.backlog, "high": high}
+                self.inbox.append(proc.system("outbox_backlog", pos, payload, a=p.sink, b=high))
+        while self.writer.db_errors:
+            err = self.writer.db_errors.popleft()
+            self.inbox.append(proc.system("db_error", pos, {"error": err}, a=err))
 
     # ------------------------------------------------------------------ shutdown
 

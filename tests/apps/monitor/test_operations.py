@@ -296,3 +296,39 @@ def test_a_live_source_too_fast_for_processing_skips_windows_explicitly(
     assert summary.blocks < len(blocks) // 2
     assert all(s["to_s"] > s["from_s"] for s in skipped)
     assert rows[-1]["kind"] == "daemon_stop"
+
+
+def test_a_failing_live_source_is_retried_with_backoff(rules_file, tmp_path) -> None:
+    import threading
+
+    stop = threading.Event()
+    db = tmp_path / "ev.db"
+    timer = threading.Timer(4.5, stop.set)
+    timer.start()
+    try:
+        rows = _run("can://no-such-interface/can0", db, rules_file, stop=stop)
+    finally:
+        timer.cancel()
+    retries = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "source_retry"]
+    assert [r["delay_s"] for r in retries[:3]] == [1.0, 2.0, 4.0][: len(retries[:3])]
+    assert len(retries) >= 2
+    assert "cannot open CAN bus" in retries[0]["error"]
+    assert json.loads(rows[-1]["payload_json"])["reason"] == "signal"
+
+
+def test_a_stuck_viewer_never_blocks_and_its_drops_are_events(
+    healthy_mcap, rules_file, tmp_path
+) -> None:
+    from epicycle.apps.monitor import DropQueue
+
+    viewer = DropQueue("viewer", maxsize=4)  # a consumer that never reads
+    rows = _run(
+        f"replay://{healthy_mcap}?rate=0", tmp_path / "ev.db", rules_file, consumers=[viewer]
+    )
+    drops = [json.loads(r["payload_json"]) for r in rows if r["kind"] == "viewer_dropped"]
+    assert drops
+    assert sum(d["dropped"] for d in drops) <= viewer.dropped
+    assert drops[-1]["total"] <= viewer.dropped
+    assert json.loads(rows[-1]["payload_json"])["windows"] == 8  # processing unaffected
+    assert len(viewer) == 4
+    assert viewer.closed

@@ -1,4 +1,8 @@
-"""Soak: one simulated hour replayed as fast as possible — no error, memory flat."""
+"""Soak: one simulated hour replayed as fast as possible — no error, memory flat.
+
+The hour is read block by block (``mcap://``); ``replay://`` of a non-CAN file loads the whole
+recording first (the replay source's design), which is not what a soak should measure.
+"""
 
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ def test_one_simulated_hour_with_flat_memory(tmp_path, rules_file) -> None:
     )
     db = tmp_path / "ev.db"
     opts = MonitorOptions(
-        source=f"replay://{path}?rate=0",
+        source=f"mcap://{path}",
         config=CONFIG,
         events=db,
         rules=rules_file,
@@ -71,3 +75,4 @@ def test_one_simulated_hour_with_flat_memory(tmp_path, rules_file) -> None:
         f"{q4 / 1e6:.0f} MB, peak {summary.peak_rss_bytes / 1e6:.0f} MB"
     )
     assert q4 - q2 < 40e6
+    assert summary.peak_rss_bytes < 800e6  # the file is 296 MB; nothing of it accumulates
