@@ -193,6 +193,18 @@ def _load(opts: MonitorOptions) -> tuple[Any, Any, Any]:
     cfg = load_config(opts.config)
     base = load_baseline(opts.baseline) if opts.baseline is not None else None
     rules = load_rules(opts.rules)
+    if base is None:
+        refs = [
+            r.name
+            for r in rules.rules
+            if r.enabled
+            and any(isinstance(v, str) for v in (r.alert, r.alert_off, r.alarm, r.alarm_off))
+        ]
+        if refs:
+            raise EpicycleError(
+                f"rules {refs} set their levels from a baseline: give --baseline B.json, or "
+                f"--rules with numeric levels ({opts.rules or 'the shipped rules'})"
+            )
     return cfg, base, rules
 
 

@@ -122,6 +122,21 @@ def test_bad_input_exits_2_naming_the_problem(tmp_path, rules_file, capsys) -> N
     )
     assert code == 2
     assert "missing.mcap" in capsys.readouterr().err
+    # the shipped rules refer to a baseline: without one the run is refused up front
+    code = main(
+        [
+            "monitor",
+            "--source",
+            "replay://x.mcap",
+            "--config",
+            str(CONFIG),
+            "--events",
+            str(tmp_path / "e.db"),
+            "--plain-logs",
+        ]
+    )
+    assert code == 2
+    assert "--baseline" in capsys.readouterr().err
     assert main(["events", str(tmp_path / "nope.db")]) == 2
     assert "no such events database" in capsys.readouterr().err
 
