@@ -375,6 +375,9 @@ class _Daemon:
         """One queue item; False when the run ends."""
         proc = self.proc
         if item.kind == "block" and item.block is not None:
+            # how long the block waited for processing (queue wait: zero when keeping up)
+            self.reader.lag_s = time.perf_counter() - item.arrival
+            self.metrics.set(self.metrics.lag, self.reader.lag_s)
             step = _block_step(proc, item, self.reader, self.inbox, self.writer, self.summary)
             self.writer.q.put((step, item.arrival, proc.state_levels()))
             self._offer(step, item.block)

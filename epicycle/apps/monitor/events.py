@@ -14,9 +14,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-MACHINE_KINDS = frozenset(
-    {"alert_raised", "alarm_raised", "level_cleared", "acknowledged", "not_judged", "bypass"}
-)
 LEVELS = ("healthy", "alert", "alarm")
 
 
