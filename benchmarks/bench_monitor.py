@@ -7,8 +7,10 @@ checkpoints → JSONL publisher), as ``epicycle monitor --source replay://FILE?r
 
 * Throughput: stream seconds per wall second after the first block (target ≥ 20× real time;
   the reference is the recording's own duration), and, measured in the same run, the ratio to
-  the bare :class:`~epicycle.pipeline.streaming.IndicatorStream` over the same blocks (the
-  daemon's overhead: threads, sensor checks, rules, transactions, checkpoints).
+  the bare :class:`~epicycle.pipeline.streaming.IndicatorStream` over the same blocks' primary
+  accelerometer and tacho (the daemon's overhead: reading and decoding the file in its own
+  thread, sensor checks of all four accelerometers and the tacho, rules, one SQLite
+  transaction with a checkpoint per window, the JSONL publisher).
 * Latency: wall time from the source handing over the block that completes a window to that
   window's decision being committed, in a paced replay (rate 4, so the queue does not back
   up), p50 and p99 (target p99 ≤ 200 ms). Stream-time delay of the windowing itself (up to one
@@ -113,7 +115,8 @@ def write_stream(path: Path, duration_s: float, block: int = 4096) -> None:
 def _bare(path: Path) -> float:
     """Throughput (× real time) of the bare IndicatorStream over the same blocks."""
     cfg = load_config(CONFIG)
-    blocks = list(iter_blocks(path))
+    # the channels the daemon's indicator stream reads (the others are only sensor-checked)
+    blocks = [b.select(["acc_ring", "tacho"]) for b in iter_blocks(path)]
     stream = IndicatorStream(cfg, StreamSettings(24))
     started = time.perf_counter()
     warm_end = 0.0
@@ -125,10 +128,24 @@ def _bare(path: Path) -> float:
     return (blocks[-1].duration_s - warm_end) / (time.perf_counter() - started)
 
 
+def _config(folder: Path) -> Path:
+    """The bench config with all four accelerometers configured (each one sensor-checked)."""
+    text = CONFIG.read_text(encoding="utf-8")
+    extra = "".join(
+        f'\n[[sensors]]\nchannel = "acc{k}"\nangle_deg = {90 + 90 * k}\nlocation = "ring"\n'
+        for k in range(1, N_ACCEL)
+    )
+    head, sep, tail = text.partition("\n[operating]")
+    path = folder / "bench4.toml"
+    path.write_text(head + extra + sep + tail, encoding="utf-8")
+    return path
+
+
 def main() -> None:
     """Print throughput, overhead ratio and latency; the last line is the summary."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        config = _config(folder)
         rules = folder / "rules.toml"
         rules.write_text(RULES)
         long = folder / "long.mcap"
@@ -136,7 +153,7 @@ def main() -> None:
         fast = run_monitor(
             MonitorOptions(
                 source=f"replay://{long}?rate=0",
-                config=CONFIG,
+                config=config,
                 events=folder / "a.db",
                 rules=rules,
                 install_signals=False,
@@ -158,7 +175,7 @@ def main() -> None:
         paced = run_monitor(
             MonitorOptions(
                 source=f"replay://{short}?rate=4",
-                config=CONFIG,
+                config=config,
                 events=folder / "b.db",
                 rules=rules,
                 install_signals=False,

@@ -30,6 +30,7 @@ from epicycle.apps.monitor.store import Checkpoint
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import EpicycleError
+from epicycle.pipeline.indicators import primary_channel
 from epicycle.pipeline.streaming import IndicatorStream, StreamSettings
 from epicycle.rules.stream_judge import StreamJudge, Transition
 
@@ -95,6 +96,7 @@ class Processor:
         self.speed_low = False
         self.frames_lost = 0
         self.t0_s: float | None = None
+        self._stream_names: list[str] | None = None
 
     # ------------------------------------------------------------------ ids and events
 
@@ -206,7 +208,7 @@ class Processor:
         for change in self.sensors.push(block):
             step.events.append(self._sensor_event(change))
         try:
-            rows = self.stream.push(block)
+            rows = self.stream.push(self._stream_view(block))
         except EpicycleError as err:
             log.warning("block %d rejected by the indicator stream: %s", position, err)
             step.events.append(
@@ -218,6 +220,22 @@ class Processor:
         if step.events or step.rows:
             step.checkpoint = self.checkpoint()
         return step
+
+    def _stream_view(self, block: Recording) -> Recording:
+        """The channels the indicator stream reads: the primary accelerometer, the tacho and
+        the operating channels (torque, speed). The others are only sensor-checked, so they
+        are not buffered or checkpointed twice."""
+        if self._stream_names is None:
+            primary = primary_channel(block, self.cfg)
+            tacho = self.cfg.tacho.channel if self.cfg.tacho is not None else None
+            self._stream_names = [
+                c.name
+                for c in block.channels.values()
+                if c.name in (primary, tacho)
+                or c.quantity not in ("acceleration", "velocity", "displacement")
+            ]
+        names = [n for n in self._stream_names if n in block]
+        return block if len(names) == len(block.channels) else block.select(names)
 
     def finish(self) -> Step:
         """End of a finite source: the last windows and sensor chunk."""
