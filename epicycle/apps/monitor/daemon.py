@@ -210,7 +210,7 @@ def _load(opts: MonitorOptions) -> tuple[Any, Any, Any]:
 
 def _settings(cfg: Any, base: Any, opts: MonitorOptions) -> ProcessorSettings:
     from epicycle.pipeline.streaming import StreamSettings
-    from epicycle.pipeline.windows import default_window_revs
+    from epicycle.pipeline.tsa.windows import default_window_revs
 
     revs = opts.window_revs
     if revs is None and base is not None:

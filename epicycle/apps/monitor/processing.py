@@ -30,7 +30,7 @@ from epicycle.apps.monitor.store import Checkpoint
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import EpicycleError
-from epicycle.pipeline.indicators import primary_channel
+from epicycle.pipeline.indicator_table import primary_channel
 from epicycle.pipeline.streaming import IndicatorStream, StreamSettings
 from epicycle.rules.stream_judge import StreamJudge, Transition
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from epicycle.acquisition.units import gaps_from_nan
 from epicycle.core import Channel, Recording
-from tests.pipeline_tsa import Defects, ring_sensor_model
+from tests.pipeline.tsa import Defects, ring_sensor_model
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "configs" / "cantabria_b2b.toml"
