@@ -72,6 +72,15 @@ log = logging.getLogger(__name__)
 
 #: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
 SAMPLES_PER_TOOTH = 12
+#: Whether the carrier-angle tracking of the planetary chain low-passes at its kept orders
+#: when it cannot decimate (:func:`epicycle.pipeline.resample.order_track`). Off: at M·Q
+#: samples per carrier revolution the angle grid samples the LPM bench below its kHz band,
+#: and the planet-fault evidence on the LPM leans on that band folded into the fault orders —
+#: band-limited to (EVIDENCE_HARMONICS + ½)·M, a planet-1 spall reads 22/15/28 dB on planets
+#: 1/2/3 (the next planet to pass the sensor wins) instead of 7/5/6 dB, and the LPM
+#: attribution tests fail. Switch on with evidence read where the impacts ring (issue #17
+#: item 1: a resonance band chosen per record), not in a folded copy of it.
+PLANETARY_ANTI_ALIAS = False
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
 
@@ -117,6 +126,11 @@ class PlanetaryContext:
     def samples_per_rev(self) -> int:
         """Carrier-angle samples per revolution M·Q."""
         return self.mesh * self.samples_per_tooth
+
+    @property
+    def anti_alias(self) -> bool:
+        """Low-pass of the carrier-angle tracking where it cannot decimate (module note)."""
+        return PLANETARY_ANTI_ALIAS
 
     @property
     def max_order(self) -> float:
@@ -334,7 +348,7 @@ def _window_averages(
     """Carrier TSA, separated planet and sun averages and the evidence of one window."""
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
-    phase = tsa.planet_pass_phase(carrier, st)
+    phase = tsa.planet_pass_phase(carrier, st, ctx.max_order)
     beta = _sensor_angle(phase, ctx, state)
     planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
@@ -576,6 +590,7 @@ def track_carrier(
         samples_per_rev=ctx.samples_per_rev,
         max_order=ctx.max_order,
         train=ctx.train,
+        anti_alias=ctx.anti_alias,
     )
     return ang, profile, ctx
 

@@ -14,7 +14,9 @@ Method (Fyfe & Munck 1997, "Analysis of computed order tracking", MSSP 11(2); Bl
    needs, an FFT-domain low-pass with a raised-cosine transition (after removing the straight
    line through the end samples, so the periodic extension has no jump) which also lowers the
    sample rate so that the band edge sits at ≤ 1/16 of the new rate. When no decimation is
-   possible the band is left unfiltered unless :data:`ANTI_ALIAS_WITHOUT_DECIMATION`.
+   possible the block FIR still runs at the full rate (``anti_alias``): content above the
+   band would otherwise fold into the kept orders wherever the angle grid samples below the
+   time rate (a 1718.9 Hz line read at order 42.056 of a sun at 1200 rpm, issue #17).
 3. **Interpolation** — a cubic B-spline of the band-limited samples (Unser 1999, "Splines:
    a perfect fit for signal and image processing", IEEE SPM 16(6); compiled with numba when
    installed, else ``scipy.ndimage``), evaluated at the times the shaft passes the uniform
@@ -58,14 +60,6 @@ FIR_ATTENUATION_DB = 100.0
 #: The block FIR replaces the FFT filter unless that one would decimate by more than this
 #: (measured: the FIR plus a full-rate spline is faster up to about 4×; beyond, the FIR grows).
 FIR_MAX_DECIMATION = 4
-#: Low-pass also when the band is too wide to decimate (``16·stop ≥ fs``, e.g. order 227.5 at
-#: 4.94 rev/s sampled at 20.48 kHz). Without it, content above the band aliases into the
-#: kept orders wherever the angle grid samples below the time rate (the slow part of a
-#: run-up) — the plan's alias-free guarantee assumes the filter. Off for now because
-#: ``tsa._sideband_lines`` reads mesh harmonics up to the angle Nyquist, beyond ``max_order``,
-#: and its tests pass only on that unfiltered band (they fail at fs = 25.6 kHz, where the
-#: filter has always run); switch on together with limiting those lines to ``max_order``.
-ANTI_ALIAS_WITHOUT_DECIMATION = False
 #: Percentile of the shaft speed taken as "lowest speed" (ignores a brief stop).
 LOW_SPEED_PERCENTILE = 1.0
 
@@ -102,6 +96,7 @@ def order_track(
     samples_per_rev: int = 1024,
     max_order: float | None = None,
     train: GearTrain | None = None,
+    anti_alias: bool = True,
 ) -> AngleSignal:
     """Resample ``channel`` uniformly in the angle of ``shaft`` (computed order tracking).
 
@@ -122,6 +117,11 @@ def order_track(
         oversampling, ``samples_per_rev / (1 + 1.2·f_hi/f_lo)``, at most 0.45·samples_per_rev).
     train : GearTrain, optional
         Kinematics, to move the profile to ``shaft``.
+    anti_alias : bool
+        Low-pass at ``max_order`` also when the sample rate cannot be lowered (default).
+        ``False`` filters only where it decimates, so content above the band folds into the
+        kept orders where the angle grid samples below the time rate (kept for the planetary
+        indicator chain, see :data:`epicycle.pipeline.indicators.PLANETARY_ANTI_ALIAS`).
 
     Returns
     -------
@@ -134,7 +134,7 @@ def order_track(
         If the channel has data gaps in the span, or less than one revolution is covered.
     """
     profile = _profile_on(speed, shaft, train)
-    return resample_channel(rec[channel], profile, samples_per_rev, max_order)
+    return resample_channel(rec[channel], profile, samples_per_rev, max_order, anti_alias)
 
 
 def _profile_on(speed: SpeedProfile, shaft: str | None, train: GearTrain | None) -> SpeedProfile:
@@ -148,7 +148,11 @@ def _profile_on(speed: SpeedProfile, shaft: str | None, train: GearTrain | None)
 
 
 def resample_channel(
-    ch: Channel, profile: SpeedProfile, samples_per_rev: int, max_order: float | None = None
+    ch: Channel,
+    profile: SpeedProfile,
+    samples_per_rev: int,
+    max_order: float | None = None,
+    anti_alias: bool = True,
 ) -> AngleSignal:
     """Angle-domain resampling of one channel (see the module docstring for the method)."""
     if samples_per_rev < 2:
@@ -164,7 +168,9 @@ def resample_channel(
     times = np.clip(profile.time_at(angles), t_lo, t_hi)
     first, last = _sample_range(ch, t_lo, t_hi)
     x = ch.samples[first:last]
-    values = bandlimited_interpolate(x, ch.fs_hz, ch.t0_s + first / ch.fs_hz, times, plan.band_hz)
+    values = bandlimited_interpolate(
+        x, ch.fs_hz, ch.t0_s + first / ch.fs_hz, times, plan.band_hz, anti_alias=anti_alias
+    )
     if plan.oversample > 1:
         stop = min(TRANSITION * plan.max_order, samples_per_rev / 2) / samples_per_rev
         values = angle_decimate(values, plan.oversample, plan.max_order / samples_per_rev, stop)
@@ -240,7 +246,13 @@ def plan_resampling(
 
 
 def bandlimited_interpolate(
-    x: FloatArray, fs_hz: float, t0_s: float, t_query_s: FloatArray, band_hz: float
+    x: FloatArray,
+    fs_hz: float,
+    t0_s: float,
+    t_query_s: FloatArray,
+    band_hz: float,
+    *,
+    anti_alias: bool = True,
 ) -> FloatArray:
     """Values of the band-limited signal at arbitrary times (zero-phase low-pass + spline).
 
@@ -256,6 +268,8 @@ def bandlimited_interpolate(
         Query times, s, inside the span of ``x``.
     band_hz : float
         Pass edge of the low-pass, Hz (``inf``: none; transition to 1.2× the edge).
+    anti_alias : bool
+        Filter also when the rate cannot be lowered (else only when it decimates).
     """
     y = np.asarray(x)
     rate = fs_hz
@@ -263,8 +277,8 @@ def bandlimited_interpolate(
         n_pad = next_fast_len(y.size, real=True)
         stop_hz = TRANSITION * band_hz
         n_out = next_fast_len(math.ceil(stop_hz / SPLINE_BAND_FRACTION * n_pad / fs_hz), real=True)
-        if n_out >= n_pad and not ANTI_ALIAS_WITHOUT_DECIMATION:
-            pass  # see ANTI_ALIAS_WITHOUT_DECIMATION: the band is left unfiltered
+        if n_out >= n_pad and not anti_alias:
+            pass  # the caller accepts folding above the band (order_track's anti_alias)
         elif n_out * FIR_MAX_DECIMATION >= n_pad and y.size > 4 * _fir_taps(
             band_hz, stop_hz, fs_hz
         ):

@@ -350,6 +350,7 @@ class IndicatorStream:
                 samples_per_rev=ctx.samples_per_rev,
                 max_order=ctx.max_order,
                 train=ctx.train,
+                anti_alias=ctx.anti_alias,
             )
         except SignalError as err:
             log.warning("stream segment %.1f–%.1f s skipped: %s", core_lo, core_hi, err)

@@ -364,15 +364,30 @@ NOISE_CONTRAST_FACTOR = 2.0
 PHASE_GRID_POINTS = 2400
 
 
-def estimate_planet_pass_phase(sig: AngleSignal, stage: PlanetaryStage) -> PlanetPassPhase:
+def estimate_planet_pass_phase(
+    sig: AngleSignal, stage: PlanetaryStage, max_order: float | None = None
+) -> PlanetPassPhase:
     """Sensor angle β from the planet-pass sidebands (or envelope) of the carrier TSA.
 
-    See :func:`planet_pass_phase`.
+    See :func:`planet_pass_phase` (``max_order``: the tracker's alias-free band, carrier orders).
     """
-    return planet_pass_phase(carrier_tsa(sig, stage), stage)
+    return planet_pass_phase(carrier_tsa(sig, stage), stage, max_order)
 
 
-def envelope_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> tuple[float, float]:
+def _band_top(tsa: SyncAverage, max_order: float | None) -> float:
+    """Highest carrier order the phase estimators read: the tracker's kept band, else Nyquist.
+
+    Above ``max_order`` the order tracker's anti-alias low-pass rolls off (its transition band,
+    to 1.2·max_order, weights neighbouring sidebands unequally), so lines there carry the
+    filter's shape and not the planet-pass window's.
+    """
+    nyquist = tsa.samples.size / 2
+    return nyquist if max_order is None else min(nyquist, max_order)
+
+
+def envelope_pass_phase(
+    tsa: SyncAverage, stage: PlanetaryStage, max_order: float | None = None
+) -> tuple[float, float]:
     """(β in degrees, modulation |c_N|/c_0) from the TSA's mesh-band envelope.
 
     The amplitude seen by a ring sensor peaks when a planet passes it (McFadden & Smith 1985,
@@ -386,7 +401,7 @@ def envelope_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> tuple[float,
     n = stage.n_planets
     spec = np.fft.fft(tsa.samples)
     k = np.fft.fftfreq(tsa.samples.size, 1.0 / tsa.samples.size)
-    band = (k >= m / 2) & (k < tsa.samples.size / 2)
+    band = (k >= m / 2) & (k < _band_top(tsa, max_order))
     env = np.abs(np.fft.ifft(np.where(band, 2.0 * spec, 0.0)))
     theta = np.arange(env.size) / env.size
     c_n = np.mean(env * np.exp(-2j * np.pi * n * theta))
@@ -400,12 +415,20 @@ def _equally_spaced(stage: PlanetaryStage) -> bool:
     return bool(np.allclose(step, 2 * math.pi / stage.n_planets, atol=1e-6))
 
 
-def _sideband_lines(n_samples: int, m: int, n: int) -> list[tuple[int, NDArray[np.int_]]]:
-    """Per mesh harmonic h: the planet-pass lines k ≡ 0 (mod N), 1 < |k − h·M| < 2N, k < L/2."""
+def _sideband_lines(m: int, n: int, top: float) -> list[tuple[int, NDArray[np.int_]]]:
+    """Per mesh harmonic h: the planet-pass lines k ≡ 0 (mod N), 1 < |k − h·M| < 2N, k < top.
+
+    Harmonics with h·M ≡ 0 (mod N) are left out: their lines sit at q = ±N only, whose score
+    |W_N·e^{iNβ}·Y₊ + W_−N·e^{−iNβ}·Y₋|² repeats every 180°/N — it is as high at the mid-point
+    between two passes as at a pass, so it adds nothing to the estimate and dilutes its branch
+    contrast (with the band limited to the tracker's orders they can dominate the energy).
+    """
     out = []
-    for h in range(1, n_samples // (2 * m) + 1):
+    for h in range(1, int(top // m) + 1):
+        if (h * m) % n == 0:
+            continue
         k = np.arange(h * m - 2 * n + 1, h * m + 2 * n)
-        k = k[(k % n == 0) & (np.abs(k - h * m) > RIGID_RING_ORDERS) & (k < n_samples // 2)]
+        k = k[(k % n == 0) & (np.abs(k - h * m) > RIGID_RING_ORDERS) & (k < top)]
         if k.size:
             out.append((h, k))
     return out
@@ -427,7 +450,9 @@ class SidebandPhase:
     noise_contrast: float
 
 
-def sideband_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> SidebandPhase | None:
+def sideband_pass_phase(
+    tsa: SyncAverage, stage: PlanetaryStage, max_order: float | None = None
+) -> SidebandPhase | None:
     """Sensor angle β from the phase progression of the planet-pass sidebands.
 
     A ring sensor weighting each planet's mesh vibration by a transmission window w of the
@@ -442,11 +467,13 @@ def sideband_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> SidebandPhas
     which depends on load and speed, biases the envelope. Those lines are left out; β
     maximises S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|², which assumes W_q > 0 for |q| < 2N
     (the main lobe of a smooth window no wider than the planet spacing, e.g. SPEC §3's Hann
-    lobe). ``None`` when the planets are not equally spaced or no line is available.
+    lobe). Lines at or above ``max_order`` (the order tracker's kept band, carrier orders;
+    default the TSA's Nyquist order) are not used. ``None`` when the planets are not equally
+    spaced or no line is available.
     """
     if not _equally_spaced(stage):
         return None
-    lines = _sideband_lines(tsa.samples.size, tsa.teeth, stage.n_planets)
+    lines = _sideband_lines(tsa.teeth, stage.n_planets, _band_top(tsa, max_order))
     if not lines:
         return None
     spec = np.fft.fft(tsa.samples) / tsa.samples.size
@@ -508,7 +535,9 @@ def _parabolic_offset(score: FloatArray, i: int, step: float) -> float:
     return float(0.5 * (a - c) / den * step) if den < 0 else 0.0
 
 
-def planet_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> PlanetPassPhase:
+def planet_pass_phase(
+    tsa: SyncAverage, stage: PlanetaryStage, max_order: float | None = None
+) -> PlanetPassPhase:
     """Sensor angle β (mod 360°/N) of a carrier TSA: planet-pass sidebands, else envelope.
 
     The sideband estimate (:func:`sideband_pass_phase`) is immune to the rigid-body ring
@@ -517,10 +546,11 @@ def planet_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> PlanetPassPhas
     (a transmission window wider than the planet spacing puts nearly all planet-pass energy
     on the lines next to the mesh harmonics; noise; unequally spaced planets) the mesh-band
     envelope phase (:func:`envelope_pass_phase`) is used. ``modulation`` is always the
-    envelope's |c_N|/c_0.
+    envelope's |c_N|/c_0. ``max_order``: the order tracker's kept band (carrier orders), above
+    which neither estimator reads.
     """
-    env_beta, modulation = envelope_pass_phase(tsa, stage)
-    side = sideband_pass_phase(tsa, stage)
+    env_beta, modulation = envelope_pass_phase(tsa, stage, max_order)
+    side = sideband_pass_phase(tsa, stage, max_order)
     if side is not None and side.contrast >= max(MIN_SIDEBAND_CONTRAST, side.noise_contrast):
         beta, method = float(np.mod(side.sensor_angle_deg, 360.0)), "sidebands"
     else:

@@ -48,6 +48,7 @@ def test_local_evidence_names_the_spalled_planet(
         samples_per_rev=ctx.samples_per_rev,
         max_order=ctx.max_order,
         train=ctx.train,
+        anti_alias=ctx.anti_alias,
     )
     (win,) = carrier_windows(ang, default_window_revs(cfg))
     local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)

@@ -187,13 +187,8 @@ def test_fir_lowpass_band_edges() -> None:
 
 
 @pytest.mark.parametrize("duration_s", [3.0, 0.25])  # block FIR, and FFT filter on a short record
-def test_alias_rejected_when_the_band_is_too_wide_to_decimate(
-    duration_s: float, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_alias_rejected_when_the_band_is_too_wide_to_decimate(duration_s: float) -> None:
     """Band edge above fs/16 (no decimation possible): the anti-alias filter still runs."""
-    from epicycle.pipeline import resample
-
-    monkeypatch.setattr(resample, "ANTI_ALIAS_WITHOUT_DECIMATION", True)
     angle = run_up(8.0, 8.0 + 2.0 * duration_s / 3.0, duration_s)
     tone = lambda th: np.cos(2 * np.pi * 20 * th) + np.cos(2 * np.pi * 1100 * th)  # noqa: E731
     sig = _tracked(angle, duration_s, tone, spr=512, max_order=200.0)

@@ -96,7 +96,7 @@ def _reference_window(
 ) -> dict[str, float]:
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
-    phase = tsa.planet_pass_phase(carrier, st)
+    phase = tsa.planet_pass_phase(carrier, st, ctx.max_order)
     beta = ind._sensor_angle(phase, ctx, state)
     out = _reference_average(carrier, ctx.carrier_model(), "tsa", state)
     for avg in tsa.planet_averages(win, st, beta, ctx.settings):
