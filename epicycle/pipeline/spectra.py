@@ -46,18 +46,27 @@ class OrderSpectrum:
         Phase of the cosine at θ = 0 of the shaft, rad.
     shaft : str
         Reference shaft.
+    window : str, optional
+        Window over the whole record when ``orders`` are the record's DFT bins (spacing
+        1/revolutions, from :func:`order_spectrum`): :meth:`peaks` then interpolates with that
+        window's kernel. ``None`` for other order grids.
     """
 
     orders: FloatArray
     amplitude: FloatArray
     phase_rad: FloatArray
     shaft: str
+    window: str | None = None
 
     def peaks(self, count: int = 20, min_order: float = 0.0) -> list[tuple[float, float]]:
         """The ``count`` strongest local maxima ``(order, amplitude)``, strongest first.
 
-        Each peak's order is refined by parabolic interpolation of the dB amplitude over the
-        three bins around it (Smith & Serra 1987, PARSHL).
+        On DFT bins of a Hann or boxcar window, each peak's order and amplitude come from
+        the window's interpolated DFT (:func:`interpolated_peak`: exact for a lone tone at any
+        non-integer order, where the bin amplitude scallops by up to 15 % and a parabola
+        through the dB values reads 4 % high); otherwise the order is refined by parabolic
+        interpolation of the dB amplitude over the three bins around it (Smith & Serra 1987,
+        PARSHL).
         """
         a = self.amplitude
         if a.size < 3:
@@ -65,8 +74,55 @@ class OrderSpectrum:
         inner = np.flatnonzero((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:])) + 1
         inner = inner[self.orders[inner] >= min_order]
         best = inner[np.argsort(a[inner])[::-1][:count]]
-        out = [_parabolic_peak(self.orders, a, int(k)) for k in best]
+        kernel = self.window if self.window in _INTERPOLATED_WINDOWS else None
+        if kernel is not None:
+            out = [interpolated_peak(self.orders, a, int(k), kernel) for k in best]
+        else:
+            out = [_parabolic_peak(self.orders, a, int(k)) for k in best]
         return sorted(out, key=lambda peak: -peak[1])
+
+
+#: Windows whose interpolated DFT :func:`interpolated_peak` knows.
+_INTERPOLATED_WINDOWS = ("hann", "boxcar")
+
+
+def interpolated_peak(
+    orders: FloatArray, amplitude: FloatArray, k: int, window: str
+) -> tuple[float, float]:
+    """Order and peak amplitude of a tone from the DFT bin ``k`` and its larger neighbour.
+
+    Interpolated DFT (Grandke 1983, "Interpolation algorithms for discrete Fourier transforms
+    of weighted signals", IEEE Trans. Instrum. Meas. 32(2)): with α = |X_{k±1}|/|X_k| the
+    ratio of the larger neighbour, the tone lies δ bins from k towards it, δ = α/(1 + α)
+    for the boxcar and δ = (2α − 1)/(1 + α) for the Hann window, and its amplitude is
+    |X_k|/|W(δ)| with the window's normalised kernel W(δ) = sinc(δ) (boxcar) or
+    sinc(δ)/(1 − δ²) (Hann). Exact for one tone on the bin grid of whole revolutions
+    (an integer order gives δ = 0); the other lines' leakage sets the error otherwise.
+
+    Parameters
+    ----------
+    orders, amplitude : ndarray
+        DFT bins (evenly spaced orders) and their peak amplitudes (coherent gain divided out).
+    k : int
+        Index of a local maximum, 0 < k < size − 1.
+    window : str
+        ``"hann"`` or ``"boxcar"``.
+
+    Returns
+    -------
+    tuple of float
+        (order, peak amplitude in the signal's unit).
+    """
+    side = 1 if amplitude[k + 1] >= amplitude[k - 1] else -1
+    alpha = float(amplitude[k + side] / amplitude[k]) if amplitude[k] > 0 else 0.0
+    if window == "hann":
+        delta = float(np.clip((2.0 * alpha - 1.0) / (1.0 + alpha), 0.0, 0.5))
+        gain = float(np.sinc(delta) / (1.0 - delta * delta))
+    else:
+        delta = float(np.clip(alpha / (1.0 + alpha), 0.0, 0.5))
+        gain = float(np.sinc(delta))
+    step = float(orders[k + 1] - orders[k])
+    return float(orders[k] + side * delta * step), float(amplitude[k] / gain)
 
 
 def _parabolic_peak(x: FloatArray, a: FloatArray, k: int) -> tuple[float, float]:
@@ -130,10 +186,12 @@ def _direct_orders(xw: FloatArray, spr: int, o: FloatArray) -> ComplexArray:
     return out
 
 
-def _spectrum_from(orders: FloatArray, coeffs: ComplexArray, shaft: str) -> OrderSpectrum:
+def _spectrum_from(
+    orders: FloatArray, coeffs: ComplexArray, shaft: str, window: str | None = None
+) -> OrderSpectrum:
     amp = 2.0 * np.abs(coeffs)
     amp[orders == 0] /= 2.0
-    return OrderSpectrum(orders, amp, np.angle(coeffs), shaft)
+    return OrderSpectrum(orders, amp, np.angle(coeffs), shaft, window)
 
 
 def order_spectrum(
@@ -161,7 +219,7 @@ def order_spectrum(
         keep = orders <= max_order
         orders, coeffs = orders[keep], coeffs[keep]
     coeffs = coeffs * np.exp(-2j * np.pi * orders * sig.start_rev)
-    return _spectrum_from(orders, coeffs, sig.shaft)
+    return _spectrum_from(orders, coeffs, sig.shaft, window)
 
 
 @dataclass(frozen=True)
