@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from epicycle.config import GearboxConfig
-from epicycle.core import Recording, SpeedProfile
+from epicycle.core import AngleSignal, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
 from epicycle.pipeline.resample import order_track
@@ -37,6 +37,7 @@ class OrdersResult:
     channel: str
     spectrum: OrderSpectrum
     order_map: OrderMap | None
+    signal: AngleSignal | None = None
 
     def to_json_dict(self, recording: str) -> dict[str, Any]:
         """The ARCHITECTURE.md "Orders JSON" object."""
@@ -91,7 +92,7 @@ def analyse_orders(
     spectrum = order_spectrum(sig, max_order=top)
     revs = max(1, min(16, sig.n_revs // 8))
     omap = order_map(sig, revs_per_frame=revs, max_order=top) if sig.n_revs >= revs else None
-    return OrdersResult(prof, name, spectrum, omap)
+    return OrdersResult(prof, name, spectrum, omap, sig)
 
 
 def _vibration_channel(rec: Recording, cfg: GearboxConfig) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import json
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -19,6 +20,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
+from epicycle.apps import plot_convention as pc
+from epicycle.apps.plot_convention import OrderMark
+from epicycle.core import FloatArray
 from epicycle.errors import MissingDependencyError
 
 
@@ -77,32 +81,190 @@ def plot_order_spectrum(
     return _save(fig, path)
 
 
-def plot_order_map(
-    orders: ArrayLike, rpm: ArrayLike, amplitude: ArrayLike, shaft: str, path: Path
-) -> Path:
-    """Order map: amplitude (dB) over order × rpm bins (``amplitude`` shape rpm × orders)."""
-    fig = _figure(9.0, 4.0)
+def render_order_map(
+    orders: ArrayLike,
+    rpm: ArrayLike,
+    amplitude: ArrayLike,
+    shaft: str,
+    marks: Sequence[OrderMark] = (),
+) -> Any:
+    """Order map figure (:mod:`.plot_convention`): dB re max, 60 dB, peak-held columns.
+
+    ``amplitude`` has shape rpm × orders; rows are drawn upwards in rpm (or time when the
+    caller passes times), kinematic ``marks`` are labelled as ticks along the top edge so that
+    nothing is drawn over the lines themselves.
+    """
+    fig = _figure(9.0, 4.6)
     ax = fig.add_subplot()
-    amp = np.asarray(amplitude, dtype=float)
-    db = 20 * np.log10(np.maximum(amp, 1e-12 * max(float(np.nanmax(amp)), 1e-300)))
-    mesh = ax.pcolormesh(np.asarray(orders), np.asarray(rpm), db, shading="nearest", cmap="turbo")
-    fig.colorbar(mesh, ax=ax, label="dB")
+    o, amp = pc.peak_hold_columns(np.asarray(orders), np.asarray(amplitude, dtype=float))
+    db, vmin, vmax = pc.db_re_max(amp)
+    rows = np.asarray(rpm, dtype=float)
+    order_step = float(o[1] - o[0]) if o.size > 1 else 1.0
+    edges_o = np.r_[o - order_step / 2, o[-1] + order_step / 2]
+    edges_r = _edges(rows)
+    mesh = ax.pcolormesh(edges_o, edges_r, db, cmap=pc.COLOUR_MAP, vmin=vmin, vmax=vmax)
+    fig.colorbar(mesh, ax=ax, label=f"dB re max ({pc.DYNAMIC_RANGE_DB:.0f} dB range)")
     ax.set(xlabel=f"order [{shaft}]", ylabel=f"{shaft} speed [rpm]", title="Order map")
+    ax.set_xlim(float(edges_o[0]), float(edges_o[-1]))
+    shown = [m for m in marks if edges_o[0] <= m.order <= edges_o[-1]]
+    shown = pc.merge_close(shown, 0.02 * float(edges_o[-1] - edges_o[0]))
+    if shown:
+        top = ax.secondary_xaxis("top")
+        top.set_xticks([m.order for m in shown], [m.label for m in shown], fontsize=7)
+        top.tick_params(axis="x", rotation=60, length=6)
+    return fig
+
+
+def plot_order_map(
+    orders: ArrayLike,
+    rpm: ArrayLike,
+    amplitude: ArrayLike,
+    shaft: str,
+    path: Path,
+    marks: Sequence[OrderMark] = (),
+) -> Path:
+    """Order map (see :func:`render_order_map`) saved as PNG."""
+    return _save(render_order_map(orders, rpm, amplitude, shaft, marks), path)
+
+
+def _edges(centres: FloatArray) -> FloatArray:
+    """Cell edges around sorted-or-not centres (midpoints; half a step beyond the ends)."""
+    if centres.size == 1:
+        return np.array([centres[0] - 0.5, centres[0] + 0.5])
+    mid = 0.5 * (centres[1:] + centres[:-1])
+    return np.r_[2 * centres[0] - mid[0], mid, 2 * centres[-1] - mid[-1]]
+
+
+@dataclass(frozen=True)
+class SpectrumView:
+    """The arrays of the synchronous order-spectrum figure (:func:`plot_synchronous_spectrum`).
+
+    ``raw``: the record's spectrum averaged over frames (power mean over the order map's
+    frames: its noise floor is smooth, its lines are not yet separated from what is not
+    synchronous); ``synchronous``: the spectrum of the synchronous average over whole
+    revolutions (integer orders; what is not synchronous falls by √revolutions);
+    ``fine``: the whole record's spectrum (resolution 1/revolutions) for the zooms.
+    """
+
+    raw: tuple[FloatArray, FloatArray]
+    synchronous: tuple[FloatArray, FloatArray]
+    fine: tuple[FloatArray, FloatArray]
+    revolutions: int
+
+
+def plot_synchronous_spectrum(
+    view: SpectrumView,
+    shaft: str,
+    unit: str,
+    marks: Sequence[OrderMark],
+    zooms: Sequence[tuple[float, float, Sequence[OrderMark]]],
+    path: Path,
+) -> Path:
+    """Order spectrum: frame-averaged raw spectrum beside the synchronous average's, and zooms.
+
+    ``zooms``: (centre order, half width, sideband marks) per mesh harmonic; each zoom shows
+    the fine spectrum with the sidebands labelled.
+    """
+    fig = _figure(10.0, 3.4 + 2.6 * math.ceil(len(zooms) / 3))
+    grid = fig.add_gridspec(1 + math.ceil(len(zooms) / 3), 3)
+    ax = fig.add_subplot(grid[0, :])
+    o_raw, a_raw = view.raw
+    o_syn, a_syn = view.synchronous
+    ax.semilogy(o_raw, np.maximum(a_raw, 1e-12), lw=0.6, color="0.6", label="raw (frame mean)")
+    ax.vlines(o_syn, 1e-12, np.maximum(a_syn, 1e-12), lw=1.0, color="k")
+    ax.plot([], [], color="k", label=f"synchronous average ({view.revolutions} revolutions)")
+    floor = max(float(np.nanmax(a_raw)), float(np.nanmax(a_syn))) * 10 ** (
+        -pc.DYNAMIC_RANGE_DB / 20
+    )
+    ax.set_ylim(floor, None)
+    ax.set_xlim(0.0, float(o_raw[-1]))
+    _label_marks(ax, pc.merge_close(list(marks), 0.015 * float(o_raw[-1])), fontsize=6)
+    ax.set(xlabel=f"order [{shaft}]", ylabel=f"amplitude [{unit}]", title="Order spectrum")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(alpha=0.3, which="both")
+    o_fine, a_fine = view.fine
+    colours = {"sun": "tab:red", "planet": "tab:blue", "ring": "tab:green", "mesh": "k"}
+    for i, (centre, half, sidebands) in enumerate(zooms):
+        z = fig.add_subplot(grid[1 + i // 3, i % 3])
+        keep = np.abs(o_fine - centre) <= half
+        z.semilogy(o_fine[keep], np.maximum(a_fine[keep], 1e-12), lw=0.7, color="k")
+        top = float(np.max(a_fine[keep])) if keep.any() else 1.0
+        z.set_ylim(top * 10 ** (-pc.DYNAMIC_RANGE_DB / 20), top * 3)
+        for m in sidebands:
+            z.axvline(m.order, color=colours.get(m.kind, "0.5"), lw=0.6, ls="--", alpha=0.7)
+        z.set_xlim(centre - half, min(centre + half, float(o_fine[-1])))
+        _label_marks(z, pc.merge_close(list(sidebands), 0.04 * half), fontsize=6, colours=colours)
+        z.set_title(f"around order {centre:.4g}", fontsize=8)
+        z.tick_params(labelsize=7)
+        z.grid(alpha=0.3)
     return _save(fig, path)
 
 
-def plot_averages(averages: Mapping[str, ArrayLike], unit: str, path: Path) -> Path:
-    """Time-synchronous averages (carrier, sun, each planet) over one revolution each."""
+def _label_marks(
+    ax: Any,
+    marks: Sequence[OrderMark],
+    *,
+    fontsize: float,
+    colours: Mapping[str, str] | None = None,
+) -> None:
+    """Labels of ``marks`` along the top edge of ``ax`` (axes-fraction height)."""
+    lo, hi = ax.get_xlim()
+    for m in marks:
+        if lo <= m.order <= hi:
+            colour = (colours or {}).get(m.kind, "tab:purple")
+            ax.annotate(
+                m.label,
+                (m.order, 1.0),
+                xycoords=("data", "axes fraction"),
+                rotation=90,
+                fontsize=fontsize,
+                color=colour,
+                va="top",
+                ha="center",
+            )
+
+
+@dataclass(frozen=True)
+class AverageTrace:
+    """One synchronous average to draw: samples over one revolution of a gear with ``teeth``.
+
+    ``passes_rev``: angles (revolutions) where each planet passes the sensor, marked as P1…PN.
+    """
+
+    name: str
+    samples: FloatArray
+    teeth: int
+    passes_rev: tuple[float, ...] = ()
+
+
+def plot_averages(averages: Sequence[AverageTrace], unit: str, path: Path) -> Path:
+    """Synchronous averages against teeth of their gear, tooth ticks, planet passes marked."""
     n = max(len(averages), 1)
-    fig = _figure(9.0, 1.6 * n + 0.6)
-    for i, (name, values) in enumerate(averages.items()):
+    fig = _figure(10.0, 1.7 * n + 0.8)
+    for i, trace in enumerate(averages):
         ax = fig.add_subplot(n, 1, i + 1)
-        y = np.asarray(values, dtype=float)
-        ax.plot(np.arange(y.size) / max(y.size, 1), y, lw=0.7)
-        ax.set_ylabel(f"{name}\n[{unit}]", fontsize=8)
-        ax.grid(alpha=0.3)
-    if fig.axes:
-        fig.axes[-1].set_xlabel("revolution")
+        y = np.asarray(trace.samples, dtype=float)
+        teeth = max(trace.teeth, 1)
+        ax.plot(np.arange(y.size) * teeth / max(y.size, 1), y, lw=0.7)
+        minor, major = pc.tooth_ticks(teeth)
+        ax.set_xticks(major)
+        ax.set_xticks(minor, minor=True)
+        ax.set_xlim(0, teeth)
+        for k, rev in enumerate(trace.passes_rev):
+            ax.axvline(rev * teeth, color="tab:red", lw=1.0, alpha=0.7)
+            ax.annotate(
+                f"P{k + 1} pass",
+                (rev * teeth, 1.0),
+                xycoords=("data", "axes fraction"),
+                fontsize=7,
+                color="tab:red",
+                va="top",
+                ha="left",
+            )
+        ax.set_ylabel(f"{trace.name}\n[{unit}]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3, which="major")
+        ax.set_xlabel(f"tooth ({teeth} per revolution)", fontsize=7)
     return _save(fig, path)
 
 

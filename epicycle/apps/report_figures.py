@@ -15,11 +15,13 @@ from typing import Any
 
 import numpy as np
 
+from epicycle.apps import plot_convention as pc
 from epicycle.apps import report
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import EpicycleError
 from epicycle.kinematics import GearTrain, dominant_lines, ring_sensor_lines
+from epicycle.pipeline.spectra import OrderMap
 
 log = logging.getLogger(__name__)
 
@@ -100,28 +102,31 @@ def _gearbox_figures(
     train = GearTrain.from_config(cfg)
     t = np.linspace(prof.t_start_s, prof.t_end_s, 2000)
     unit = rec[result.channel].unit
+    top = float(result.spectrum.orders[-1])
+    marks = pc.kinematic_marks(train, prof.shaft, top)
     out = [
         (
             "Speed profile",
             report.plot_speed(t, prof.rpm_at(t), prof.shaft, folder / f"{stem}_speed.png"),
-        ),
-        (
-            "Order spectrum",
-            report.plot_order_spectrum(
-                result.spectrum.orders,
-                result.spectrum.amplitude,
-                prof.shaft,
-                unit,
-                fault_marks(train, prof.shaft),
-                folder / f"{stem}_orders.png",
-            ),
-        ),
+        )
     ]
+    view = spectrum_view(result)
+    if view is not None:
+        out.append(
+            (
+                "Order spectrum: raw and synchronous, zoomed around the mesh harmonics",
+                report.plot_synchronous_spectrum(
+                    view,
+                    prof.shaft,
+                    unit,
+                    marks,
+                    mesh_zooms(train, prof.shaft, top),
+                    folder / f"{stem}_orders.png",
+                ),
+            )
+        )
     if result.order_map is not None:
-        omap = result.order_map
-        span = float(np.ptp(omap.rpm))
-        if span > 0 and omap.rpm.size > 8:
-            omap = omap.binned(span / 40)
+        omap = display_order_map(result.order_map)
         out.append(
             (
                 "Order map",
@@ -131,6 +136,7 @@ def _gearbox_figures(
                     omap.amplitude,
                     prof.shaft,
                     folder / f"{stem}_ordermap.png",
+                    marks,
                 ),
             )
         )
@@ -145,7 +151,67 @@ def _gearbox_figures(
     return out
 
 
-def _averages(rec: Recording, cfg: GearboxConfig, channel: str, prof: Any) -> dict[str, np.ndarray]:
+#: Rows of the order map of a run-up (rpm bins).
+MAP_RPM_ROWS = 40
+#: Mesh harmonics zoomed in the order-spectrum figure.
+ZOOM_HARMONICS = 3
+
+
+def display_order_map(omap: OrderMap) -> OrderMap:
+    """The map as drawn: frames RMS-averaged in :data:`MAP_RPM_ROWS` rpm bins over the range.
+
+    Averaging the frames of one speed bin (power mean) steadies the noise floor so that a
+    line one order bin wide stands out as a line (Brandt 2011, *Noise and Vibration
+    Analysis*, §12).
+    """
+    span = float(np.ptp(omap.rpm))
+    if span > 0 and omap.rpm.size > 8:
+        return omap.binned(span / MAP_RPM_ROWS)
+    return omap
+
+
+def spectrum_view(result: Any) -> report.SpectrumView | None:
+    """Raw (frame-mean), synchronous-average and fine spectra of an ``OrdersResult``."""
+    from epicycle.pipeline import tsa
+
+    sig, omap = result.signal, result.order_map
+    if sig is None or omap is None or sig.n_revs < 2:
+        return None
+    top = float(result.spectrum.orders[-1])
+    raw = np.sqrt(np.mean(omap.amplitude**2, axis=0))
+    avg = tsa.synchronous_average(sig).samples
+    coeffs = np.fft.rfft(avg) / avg.size
+    orders = np.arange(coeffs.size, dtype=np.float64)
+    amp = 2.0 * np.abs(coeffs)
+    keep = (orders <= top) & (orders > 0)
+    return report.SpectrumView(
+        raw=(omap.orders, raw),
+        synchronous=(orders[keep], amp[keep]),
+        fine=(result.spectrum.orders, result.spectrum.amplitude),
+        revolutions=int(sig.n_revs),
+    )
+
+
+def mesh_zooms(
+    train: GearTrain, shaft: str, max_order: float
+) -> list[tuple[float, float, list[pc.OrderMark]]]:
+    """Zooms on the dominant ring-sensor line of each mesh harmonic, fault sidebands labelled."""
+    half = pc.zoom_span(train, shaft)
+    carrier = abs(train.ratio("carrier", shaft) - train.ratio("ring", shaft))
+    marks = pc.kinematic_marks(train, shaft, max_order)
+    out = []
+    for line in dominant_lines(ring_sensor_lines(train.stage, ZOOM_HARMONICS)):
+        centre = line.carrier_order * carrier
+        if centre > max_order:
+            break
+        labels = [m for m in marks if abs(m.order - centre) <= half]
+        out.append((centre, half, labels + pc.sideband_marks(train, shaft, centre, half)))
+    return out
+
+
+def _averages(
+    rec: Recording, cfg: GearboxConfig, channel: str, prof: Any
+) -> list[report.AverageTrace]:
     from epicycle.pipeline import tsa
     from epicycle.pipeline.resample import order_track
 
@@ -162,14 +228,18 @@ def _averages(rec: Recording, cfg: GearboxConfig, channel: str, prof: Any) -> di
         train=train,
     )
     if sig.n_revs < 2:
-        return {}
-    out = {"carrier TSA": tsa.carrier_tsa(sig, stage).samples}
+        return []
     angle = cfg.sensor(channel).angle_deg if channel in [s.channel for s in cfg.sensors] else None
     if angle is None:
-        angle = tsa.estimate_planet_pass_phase(sig, stage).sensor_angle_deg
+        angle = tsa.estimate_planet_pass_phase(sig, stage, 6.0 * m).sensor_angle_deg
+    carrier = tsa.carrier_tsa(sig, stage)
+    passes = tuple(float(p) for p in tsa.pass_angles_rev(stage, angle))
+    out = [report.AverageTrace("carrier TSA", carrier.samples, carrier.teeth, passes)]
     planets, sun = tsa.separate(sig, stage, angle)
-    out.update({f"planet {i + 1}": p.samples for i, p in enumerate(planets)})
-    out["sun"] = sun.samples
+    out += [
+        report.AverageTrace(f"planet {i + 1}", p.samples, p.teeth) for i, p in enumerate(planets)
+    ]
+    out.append(report.AverageTrace("sun", sun.samples, sun.teeth))
     return out
 
 

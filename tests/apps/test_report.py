@@ -62,7 +62,10 @@ def test_figures_render(tmp_path: Path) -> None:
         orders[:50], np.linspace(100, 300, 20), np.ones((20, 50)), "carrier", tmp_path / "om.png"
     )
     report.plot_averages(
-        {"carrier": np.sin(np.arange(256)), "planet 1": np.zeros(256)},
+        [
+            report.AverageTrace("carrier", np.sin(np.arange(256)), 65, (0.1, 0.43, 0.77)),
+            report.AverageTrace("planet 1", np.zeros(256), 24),
+        ],
         "m/s^2",
         tmp_path / "avg.png",
     )
