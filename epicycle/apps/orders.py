@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from epicycle.apps import plot_convention as pc
 from epicycle.config import GearboxConfig
 from epicycle.core import AngleSignal, Recording, SpeedProfile
 from epicycle.errors import SignalError
@@ -183,11 +184,12 @@ def draw_png(result: OrdersResult, path: Path) -> None:
         steps = np.diff(m.rpm)
         by_rpm = bool(np.all(steps > 0) or np.all(steps < 0))  # run-up / run-down
         rows, label = (m.rpm, "speed [rpm]") if by_rpm else (m.time_s, "time [s]")
-        db = 20 * np.log10(np.maximum(m.amplitude, 1e-12))
+        orders, amp = pc.peak_hold_columns(m.orders, m.amplitude)
+        db, vmin, vmax = pc.db_re_max(amp)
         mesh = axes[2].pcolormesh(
-            m.orders, rows, db, shading="nearest", vmin=db.max() - 80, vmax=db.max()
+            orders, rows, db, shading="nearest", cmap=pc.COLOUR_MAP, vmin=vmin, vmax=vmax
         )
-        fig.colorbar(mesh, ax=axes[2], label="dB")
+        fig.colorbar(mesh, ax=axes[2], label=f"dB re max ({pc.DYNAMIC_RANGE_DB:.0f} dB range)")
         axes[2].set(xlabel=f"order [{prof.shaft}]", ylabel=label, title="order map")
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -1,9 +1,11 @@
 """Figures of one recording's report page, computed with the same pipeline as the diagnosis.
 
-Speed profile, order spectrum with the kinematic orders marked (GMF harmonics, the dominant
-ring-sensor lines of the planet summation, and the sun / planet / ring fault sidebands around
-them — SPEC §2), order map (order × rpm), the carrier TSA with the separated planet and sun
-averages (McFadden 1991), and the findings against their thresholds.
+Speed profile; order spectrum — the frame-mean raw spectrum beside the synchronous average's,
+with zooms on the dominant ring-sensor line of each mesh harmonic and the sun / planet / ring
+fault sidebands around it labelled (SPEC §2); order map (order × rpm, dB re max, the mesh
+lines labelled); the carrier TSA with the planet passes and the separated planet and sun
+averages against their teeth (McFadden 1991); the findings against their thresholds. The
+drawing convention is :mod:`epicycle.apps.plot_convention`.
 """
 
 from __future__ import annotations
@@ -24,33 +26,6 @@ from epicycle.kinematics import GearTrain, dominant_lines, ring_sensor_lines
 from epicycle.pipeline.spectra import OrderMap
 
 log = logging.getLogger(__name__)
-
-#: Fault sidebands marked on each side of a dominant line.
-SIDEBANDS = 2
-
-
-def fault_marks(train: GearTrain, shaft: str, harmonics: int = 3) -> dict[str, list[float]]:
-    """Orders of ``shaft`` to mark: GMF harmonics, dominant lines and fault sidebands."""
-    orders = train.orders(shaft)
-    gmf = orders["gmf"]
-    if gmf is None:
-        return {}
-    carrier = abs(train.ratio("carrier", shaft) - train.ratio("ring", shaft))
-    dominant = [
-        ln.carrier_order * carrier
-        for ln in dominant_lines(ring_sensor_lines(train.stage, harmonics))
-    ]
-    marks: dict[str, list[float]] = {
-        "GMF harmonics": [h * gmf for h in range(1, harmonics + 1)],
-        "dominant ring-sensor lines": dominant,
-    }
-    for fault in ("sun", "planet", "ring"):
-        step = orders[fault]
-        if step:
-            marks[f"{fault} fault sidebands"] = [
-                d + k * step for d in dominant for k in range(-SIDEBANDS, SIDEBANDS + 1) if k
-            ]
-    return marks
 
 
 def write_recording_report(

@@ -89,13 +89,3 @@ def test_tables_round_trip(tmp_path: Path) -> None:
 def test_slug_is_safe(text: str) -> None:
     assert "/" not in report.slug(text)
     assert report.slug(text)
-
-
-def test_fault_marks_for_the_bench(bench_config: object) -> None:
-    from epicycle.apps.report_figures import fault_marks
-    from epicycle.kinematics import GearTrain
-
-    marks = fault_marks(GearTrain.from_config(bench_config), "carrier")  # type: ignore[arg-type]
-    assert marks["GMF harmonics"] == pytest.approx([65.0, 130.0, 195.0])
-    assert marks["dominant ring-sensor lines"] == pytest.approx([66.0, 129.0, 195.0])
-    assert min(abs(o - (66.0 + 12.1875)) for o in marks["sun fault sidebands"]) < 1e-9

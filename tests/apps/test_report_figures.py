@@ -61,7 +61,7 @@ def _column_db(fig, ax, order: float, rgba: np.ndarray, vmin: float, vmax: float
     height = rgba.shape[0]
     x0, y0 = ax.transData.transform((order, ax.get_ylim()[0]))
     _, y1 = ax.transData.transform((order, ax.get_ylim()[1]))
-    col = int(round(x0))
+    col = round(x0)
     rows = slice(int(height - y1) + 2, int(height - y0) - 2)
     pixels = rgba[rows, col - 1 : col + 2, :3].astype(float) / 255.0
     lut = matplotlib.colormaps[pc.COLOUR_MAP](np.linspace(0.0, 1.0, 256))[:, :3]
