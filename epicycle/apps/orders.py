@@ -189,7 +189,7 @@ def draw_png(result: OrdersResult, path: Path) -> None:
         mesh = axes[2].pcolormesh(
             orders, rows, db, shading="nearest", cmap=pc.COLOUR_MAP, vmin=vmin, vmax=vmax
         )
-        fig.colorbar(mesh, ax=axes[2], label=f"dB re max ({pc.DYNAMIC_RANGE_DB:.0f} dB range)")
+        fig.colorbar(mesh, ax=axes[2], label=f"dB re max ({float(np.nanmax(amp)):.3g})")
         axes[2].set(xlabel=f"order [{prof.shaft}]", ylabel=label, title="order map")
     fig.savefig(path, dpi=100)
     plt.close(fig)

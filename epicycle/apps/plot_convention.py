@@ -51,16 +51,15 @@ def db_re_max(
     Returns
     -------
     tuple
-        (dB array, ``vmin``, ``vmax``) with ``vmax`` the maximum in dB re 1 signal unit and
-        ``vmin = vmax − dynamic_range_db``; NaN stays NaN (drawn as a gap).
+        (dB array in [−``dynamic_range_db``, 0], ``vmin`` = −``dynamic_range_db``, ``vmax`` = 0);
+        NaN stays NaN (drawn as a gap). The maximum itself is ``np.nanmax(amplitude)``.
     """
     amp = np.asarray(amplitude, dtype=np.float64)
     top = float(np.nanmax(amp)) if np.any(np.isfinite(amp)) else 1.0
-    vmax = 20.0 * math.log10(max(top, 1e-300))
-    vmin = vmax - dynamic_range_db
     with np.errstate(divide="ignore", invalid="ignore"):
-        db = 20.0 * np.log10(np.maximum(amp, 1e-300))
-    return np.where(np.isnan(amp), np.nan, np.clip(db, vmin, vmax)), vmin, vmax
+        db = 20.0 * np.log10(np.maximum(amp, 1e-300) / max(top, 1e-300))
+    clipped = np.clip(db, -dynamic_range_db, 0.0)
+    return np.where(np.isnan(amp), np.nan, clipped), -dynamic_range_db, 0.0
 
 
 def peak_hold_columns(

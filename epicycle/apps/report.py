@@ -87,12 +87,13 @@ def render_order_map(
     amplitude: ArrayLike,
     shaft: str,
     marks: Sequence[OrderMark] = (),
+    rows_label: str | None = None,
 ) -> Any:
     """Order map figure (:mod:`.plot_convention`): dB re max, 60 dB, peak-held columns.
 
-    ``amplitude`` has shape rpm × orders; rows are drawn upwards in rpm (or time when the
-    caller passes times), kinematic ``marks`` are labelled as ticks along the top edge so that
-    nothing is drawn over the lines themselves.
+    ``amplitude`` has shape rpm × orders; rows are drawn upwards in rpm (or in time when the
+    caller passes times and ``rows_label``), kinematic ``marks`` are labelled as ticks along
+    the top edge so that nothing is drawn over the lines themselves.
     """
     fig = _figure(9.0, 4.6)
     ax = fig.add_subplot()
@@ -103,8 +104,10 @@ def render_order_map(
     edges_o = np.r_[o - order_step / 2, o[-1] + order_step / 2]
     edges_r = _edges(rows)
     mesh = ax.pcolormesh(edges_o, edges_r, db, cmap=pc.COLOUR_MAP, vmin=vmin, vmax=vmax)
-    fig.colorbar(mesh, ax=ax, label=f"dB re max ({pc.DYNAMIC_RANGE_DB:.0f} dB range)")
-    ax.set(xlabel=f"order [{shaft}]", ylabel=f"{shaft} speed [rpm]", title="Order map")
+    top_amp = float(np.nanmax(amp))
+    fig.colorbar(mesh, ax=ax, label=f"dB re max ({top_amp:.3g})")
+    ylabel = rows_label or f"{shaft} speed [rpm]"
+    ax.set(xlabel=f"order [{shaft}]", ylabel=ylabel, title="Order map")
     ax.set_xlim(float(edges_o[0]), float(edges_o[-1]))
     shown = [m for m in marks if edges_o[0] <= m.order <= edges_o[-1]]
     shown = pc.merge_close(shown, 0.02 * float(edges_o[-1] - edges_o[0]))
@@ -122,9 +125,10 @@ def plot_order_map(
     shaft: str,
     path: Path,
     marks: Sequence[OrderMark] = (),
+    rows_label: str | None = None,
 ) -> Path:
     """Order map (see :func:`render_order_map`) saved as PNG."""
-    return _save(render_order_map(orders, rpm, amplitude, shaft, marks), path)
+    return _save(render_order_map(orders, rpm, amplitude, shaft, marks, rows_label), path)
 
 
 def _edges(centres: FloatArray) -> FloatArray:

@@ -102,16 +102,18 @@ def _gearbox_figures(
         )
     if result.order_map is not None:
         omap = display_order_map(result.order_map)
+        by_time = not varies_in_speed(omap)
         out.append(
             (
                 "Order map",
                 report.plot_order_map(
                     omap.orders,
-                    omap.rpm,
+                    omap.time_s if by_time else omap.rpm,
                     omap.amplitude,
                     prof.shaft,
                     folder / f"{stem}_ordermap.png",
                     marks,
+                    "time [s]" if by_time else None,
                 ),
             )
         )
@@ -132,16 +134,25 @@ MAP_RPM_ROWS = 40
 ZOOM_HARMONICS = 3
 
 
+#: Relative speed span below which a map is drawn against time (stationary operation).
+STATIONARY_SPAN = 0.05
+
+
+def varies_in_speed(omap: OrderMap) -> bool:
+    """Whether the frames span more than :data:`STATIONARY_SPAN` of their mean speed."""
+    mean = float(np.mean(np.abs(omap.rpm))) if omap.rpm.size else 0.0
+    return mean > 0 and float(np.ptp(omap.rpm)) > STATIONARY_SPAN * mean
+
+
 def display_order_map(omap: OrderMap) -> OrderMap:
-    """The map as drawn: frames RMS-averaged in :data:`MAP_RPM_ROWS` rpm bins over the range.
+    """The map as drawn: a run-up's frames RMS-averaged in :data:`MAP_RPM_ROWS` rpm bins.
 
     Averaging the frames of one speed bin (power mean) steadies the noise floor so that a
     line one order bin wide stands out as a line (Brandt 2011, *Noise and Vibration
-    Analysis*, §12).
+    Analysis*, §12). Stationary maps keep their frames (drawn against time).
     """
-    span = float(np.ptp(omap.rpm))
-    if span > 0 and omap.rpm.size > 8:
-        return omap.binned(span / MAP_RPM_ROWS)
+    if varies_in_speed(omap) and omap.rpm.size > 8:
+        return omap.binned(float(np.ptp(omap.rpm)) / MAP_RPM_ROWS)
     return omap
 
 
