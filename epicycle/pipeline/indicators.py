@@ -308,7 +308,10 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
 
     A warning when the sideband estimate disagrees; the envelope fallback is biased by the
     rigid-body ring motion by tens of degrees (:func:`.tsa.planet_pass_phase`; 37–57° on
-    correctly configured LPM bench run-ups), so its disagreement is only logged (info).
+    correctly configured LPM bench run-ups), so its disagreement is only logged (info). A
+    localised ring defect modulates the mesh each time a planet passes it, like the sensor
+    does, and pulls the estimate towards the defect (17–25° on LPM ring spalls): the message
+    says so.
     """
     off = tsa.phase_mismatch_deg(phase.sensor_angle_deg, config_deg, n)
     if phase.modulation < MIN_PASS_MODULATION or off <= PASS_PHASE_TOLERANCE_DEG:
@@ -319,7 +322,8 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
         "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
         "phase of the data (%.1f° from the %s, modulation %.2f%s): check [[sensors]] "
         "angle_deg (carrier frame at the first tacho pulse) and the tacho reference, "
-        "planet separation depends on it",
+        "planet separation depends on it (a localised ring defect also pulls this phase "
+        "towards itself)",
         config_deg,
         off,
         360.0 / n,
