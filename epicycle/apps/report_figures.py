@@ -158,7 +158,7 @@ def display_order_map(omap: OrderMap) -> OrderMap:
 
 def spectrum_view(result: Any) -> report.SpectrumView | None:
     """Raw (frame-mean), synchronous-average and fine spectra of an ``OrdersResult``."""
-    from epicycle.pipeline import tsa
+    from epicycle.pipeline.tsa import averages as tsa
 
     sig, omap = result.signal, result.order_map
     if sig is None or omap is None or sig.n_revs < 2:
@@ -198,8 +198,8 @@ def mesh_zooms(
 def _averages(
     rec: Recording, cfg: GearboxConfig, channel: str, prof: Any
 ) -> list[report.AverageTrace]:
-    from epicycle.pipeline import tsa
     from epicycle.pipeline.resample import order_track
+    from epicycle.pipeline.tsa import averages as tsa
 
     train = GearTrain.from_config(cfg)
     stage = train.stage

@@ -43,7 +43,7 @@ from scipy.fft import next_fast_len
 from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
-from epicycle.pipeline.speed import shaft_profile
+from epicycle.pipeline.speed.tacho import shaft_profile
 
 log = logging.getLogger(__name__)
 
@@ -105,7 +105,7 @@ def order_track(
     rec : Recording
         The recording.
     speed : SpeedProfile
-        Angle of a shaft vs time (from :func:`epicycle.pipeline.speed.speed_profile`).
+        Angle of a shaft vs time (from :func:`epicycle.pipeline.speed.tacho.speed_profile`).
     channel : str
         Channel to resample.
     shaft : str, optional
@@ -121,7 +121,7 @@ def order_track(
         Low-pass at ``max_order`` also when the sample rate cannot be lowered (default).
         ``False`` filters only where it decimates, so content above the band folds into the
         kept orders where the angle grid samples below the time rate (kept for the planetary
-        indicator chain, see :data:`epicycle.pipeline.indicators.PLANETARY_ANTI_ALIAS`).
+        indicator chain, see :data:`epicycle.pipeline.indicator_table.PLANETARY_ANTI_ALIAS`).
 
     Returns
     -------

@@ -22,9 +22,9 @@ from epicycle.core import Channel, Recording
 from epicycle.kinematics import GearTrain, PlanetaryStage
 from epicycle.models import simulate
 from epicycle.pipeline import tsa
-from epicycle.pipeline.indicators import carrier_windows, indicators, track_carrier
+from epicycle.pipeline.indicator_table import carrier_windows, indicators, track_carrier
 from tests.convention import FS_HZ, LOAD_NM, TEST_SET, bench_with, mismatch_deg
-from tests.pipeline_speed import analog_tacho, run_up
+from tests.pipeline.speed import analog_tacho, run_up
 
 #: Largest accepted error of the estimated planet-pass phase, degrees (mod 360°/N): analytic
 #: signal, and an LPM run-up (noise, speed-dependent mesh dynamics; the demo was 25° off and
@@ -83,6 +83,6 @@ def test_lpm_run_up_agrees_with_the_configured_angle(caplog: pytest.LogCaptureFi
             used += 1
             assert mismatch_deg(phase.sensor_angle_deg, 90.0, 3) < LPM_RUN_UP_TOLERANCE_DEG
     assert used >= 2
-    with caplog.at_level(logging.WARNING, logger="epicycle.pipeline.indicators"):
+    with caplog.at_level(logging.WARNING, logger="epicycle.pipeline.indicator_table"):
         indicators(rec, cfg)
     assert not [r for r in caplog.records if "disagrees" in r.getMessage()]
