@@ -49,7 +49,7 @@ def write_recording_report(
         if cfg.gearbox is None:
             figures += _generic_figures(rec, cfg, folder, stem)
         else:
-            figures += _gearbox_figures(rec, cfg, folder, stem)
+            figures += _gearbox_figures(rec, cfg, folder, stem, diagnosis_angle_deg(diagnosis))
     except EpicycleError as err:
         notes.append(f"Some figures could not be drawn: {err}")
         log.warning("%s: figures incomplete: %s", rec.source, err)
@@ -68,7 +68,11 @@ def write_recording_report(
 
 
 def _gearbox_figures(
-    rec: Recording, cfg: GearboxConfig, folder: Path, stem: str
+    rec: Recording,
+    cfg: GearboxConfig,
+    folder: Path,
+    stem: str,
+    judged_angle_deg: float | None,
 ) -> list[tuple[str, Path]]:
     from epicycle.apps.orders import analyse_orders
 
@@ -117,7 +121,7 @@ def _gearbox_figures(
                 ),
             )
         )
-    averages = _averages(rec, cfg, result.channel, prof)
+    averages = _averages(rec, cfg, result.channel, prof, judged_angle_deg)
     if averages:
         out.append(
             (
@@ -195,9 +199,28 @@ def mesh_zooms(
     return out
 
 
+def diagnosis_angle_deg(diagnosis: Mapping[str, Any]) -> float | None:
+    """The sensor angle the diagnosis separated the planets with (its indicator table), degrees.
+
+    Parameters
+    ----------
+    diagnosis : Mapping
+        The Diagnosis JSON of the recording.
+
+    Returns
+    -------
+    float or None
+        ``indicators["sensor_angle_deg"]`` when finite, else ``None``.
+    """
+    value = diagnosis.get("indicators", {}).get("sensor_angle_deg")
+    return float(value) if value is not None and np.isfinite(value) else None
+
+
 def _averages(
-    rec: Recording, cfg: GearboxConfig, channel: str, prof: Any
+    rec: Recording, cfg: GearboxConfig, channel: str, prof: Any, judged_angle_deg: float | None
 ) -> list[report.AverageTrace]:
+    """Carrier, planet and sun averages, separated at the angle the diagnosis used."""
+    from epicycle.pipeline.indicator_table import separation_angle_deg
     from epicycle.pipeline.resample import order_track
     from epicycle.pipeline.tsa import averages as tsa
 
@@ -215,10 +238,12 @@ def _averages(
     )
     if sig.n_revs < 2:
         return []
-    angle = cfg.sensor(channel).angle_deg if channel in [s.channel for s in cfg.sensors] else None
-    if angle is None:
-        angle = tsa.estimate_planet_pass_phase(sig, stage, 6.0 * m).sensor_angle_deg
     carrier = tsa.carrier_tsa(sig, stage)
+    angle = judged_angle_deg
+    if angle is None:
+        configured = [s.angle_deg for s in cfg.sensors if s.channel == channel]
+        phase = tsa.planet_pass_phase(carrier, stage, 6.0 * m)
+        angle = separation_angle_deg(phase, configured[0] if configured else None)
     passes = tuple(float(p) for p in tsa.pass_angles_rev(stage, angle))
     out = [report.AverageTrace("carrier TSA", carrier.samples, carrier.teeth, passes)]
     planets, sun = tsa.separate(sig, stage, angle)

@@ -72,14 +72,10 @@ log = logging.getLogger(__name__)
 
 #: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
 SAMPLES_PER_TOOTH = 12
-#: Whether the carrier-angle tracking of the planetary chain low-passes at its kept orders
-#: when it cannot decimate (:func:`epicycle.pipeline.resample.order_track`). Off: at M·Q
-#: samples per carrier revolution the angle grid samples the LPM bench below its kHz band,
-#: and the planet-fault evidence on the LPM leans on that band folded into the fault orders —
-#: band-limited to (EVIDENCE_HARMONICS + ½)·M, a planet-1 spall reads 22/15/28 dB on planets
-#: 1/2/3 (the next planet to pass the sensor wins) instead of 7/5/6 dB, and the LPM
-#: attribution tests fail. Switch on with evidence read where the impacts ring (issue #17
-#: item 1: a resonance band chosen per record), not in a folded copy of it.
+#: Low-pass of the carrier-angle tracking where it cannot decimate (``order_track``'s
+#: ``anti_alias``). Off: on the LPM the planet evidence leans on its kHz band folded into the
+#: fault orders (band-limited, a planet-1 spall reads 22/15/28 dB on planets 1/2/3 instead of
+#: 7/5/6 dB). On once the evidence is read where impacts ring (issue #17 item 1).
 PLANETARY_ANTI_ALIAS = False
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
@@ -126,11 +122,6 @@ class PlanetaryContext:
     def samples_per_rev(self) -> int:
         """Carrier-angle samples per revolution M·Q."""
         return self.mesh * self.samples_per_tooth
-
-    @property
-    def anti_alias(self) -> bool:
-        """Low-pass of the carrier-angle tracking where it cannot decimate (module note)."""
-        return PLANETARY_ANTI_ALIAS
 
     @property
     def max_order(self) -> float:
@@ -271,6 +262,30 @@ MIN_PASS_MODULATION = 0.05
 PASS_PHASE_TOLERANCE_DEG = 15.0
 
 
+def separation_angle_deg(phase: tsa.PlanetPassPhase, config_angle_deg: float | None) -> float:
+    """The sensor angle the planet separation uses, degrees (see :func:`_sensor_angle`).
+
+    The configured angle when there is one; else where the mesh-band envelope of the carrier
+    TSA peaks (``phase.envelope_angle_deg``), else the sideband estimate of the pass phase.
+
+    Parameters
+    ----------
+    phase : PlanetPassPhase
+        The planet-pass phase of a carrier TSA (:func:`epicycle.pipeline.tsa.planet_pass_phase`).
+    config_angle_deg : float, optional
+        ``[[sensors]] angle_deg`` of the channel, ``None`` when not configured.
+
+    Returns
+    -------
+    float
+        Sensor angle, degrees (carrier frame at the first tacho pulse).
+    """
+    if config_angle_deg is not None:
+        return float(config_angle_deg)
+    env = phase.envelope_angle_deg
+    return phase.sensor_angle_deg if env is None else env
+
+
 def _sensor_angle(
     phase: tsa.PlanetPassPhase, ctx: PlanetaryContext, state: IndicatorState
 ) -> float:
@@ -284,13 +299,11 @@ def _sensor_angle(
     pass from the sidebands) is reported next to it. Kept for later windows.
     """
     if state.sensor_angle_deg is None:
+        state.sensor_angle_deg = separation_angle_deg(phase, ctx.config_sensor_angle_deg)
         if ctx.config_sensor_angle_deg is not None:
-            state.sensor_angle_deg = float(ctx.config_sensor_angle_deg)
             state.sensor_angle_source = "config"
             _check_config_angle(phase, state.sensor_angle_deg, ctx.stage.n_planets)
         else:
-            env = phase.envelope_angle_deg
-            state.sensor_angle_deg = phase.sensor_angle_deg if env is None else env
             state.sensor_angle_source = "estimated"
             log.info(
                 "sensor angle estimated from the data: planet-pass %s %.1f°, mesh-band envelope "
@@ -308,10 +321,8 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
 
     A warning when the sideband estimate disagrees; the envelope fallback is biased by the
     rigid-body ring motion by tens of degrees (:func:`.tsa.planet_pass_phase`; 37–57° on
-    correctly configured LPM bench run-ups), so its disagreement is only logged (info). A
-    localised ring defect modulates the mesh each time a planet passes it, like the sensor
-    does, and pulls the estimate towards the defect (17–25° on LPM ring spalls): the message
-    says so.
+    correctly configured LPM bench run-ups), so its disagreement is only logged (info). A ring
+    defect pulls the estimate towards itself (17–25° on LPM ring spalls): the message says so.
     """
     off = tsa.phase_mismatch_deg(phase.sensor_angle_deg, config_deg, n)
     if phase.modulation < MIN_PASS_MODULATION or off <= PASS_PHASE_TOLERANCE_DEG:
@@ -594,7 +605,7 @@ def track_carrier(
         samples_per_rev=ctx.samples_per_rev,
         max_order=ctx.max_order,
         train=ctx.train,
-        anti_alias=ctx.anti_alias,
+        anti_alias=PLANETARY_ANTI_ALIAS,
     )
     return ang, profile, ctx
 

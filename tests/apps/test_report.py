@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from epicycle.apps import report
+from epicycle.config import GearboxConfig
 
 DIAG = {
     "recording": "runs/spall <1>.uff",
@@ -89,3 +90,32 @@ def test_tables_round_trip(tmp_path: Path) -> None:
 def test_slug_is_safe(text: str) -> None:
     assert "/" not in report.slug(text)
     assert report.slug(text)
+
+
+def test_report_separates_at_the_angle_the_diagnosis_judged(bench_config: GearboxConfig) -> None:
+    """The averages figure uses the indicator table's sensor angle, not a rule of its own."""
+    from epicycle.apps import report_figures
+    from epicycle.kinematics import GearTrain
+    from epicycle.models import simulate
+    from epicycle.pipeline import indicators, order_track, speed_profile
+    from epicycle.pipeline.tsa import averages as tsa
+
+    sensor = bench_config.sensors[0].model_copy(update={"angle_deg": None})
+    cfg = bench_config.model_copy(update={"sensors": (sensor,)})
+    rec = simulate(cfg, duration_s=2.0, fs_hz=10240.0, seed=5)
+    judged = float(indicators(rec, cfg)["sensor_angle_deg"].iloc[0])
+    assert (
+        report_figures.diagnosis_angle_deg({"indicators": {"sensor_angle_deg": judged}}) == judged
+    )
+    assert report_figures.diagnosis_angle_deg({"indicators": {}}) is None
+    prof = speed_profile(rec, cfg)
+    out = report_figures._averages(rec, cfg, sensor.channel, prof, judged)
+    train = GearTrain.from_config(cfg)
+    m = tsa.mesh_per_carrier_rev(train.stage)
+    sig = order_track(rec, prof, channel=sensor.channel, shaft="carrier", samples_per_rev=16 * m,
+                      max_order=6.0 * m, train=train)  # fmt: skip
+    planets, _ = tsa.separate(sig, train.stage, judged)
+    planet1 = next(trace.samples for trace in out if trace.name == "planet 1")
+    np.testing.assert_array_equal(planet1, planets[0].samples)
+    moved, _ = tsa.separate(sig, train.stage, judged + 40.0)
+    assert not np.allclose(planet1, moved[0].samples)
