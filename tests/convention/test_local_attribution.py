@@ -14,7 +14,11 @@ import pytest
 from epicycle.models import simulate
 from epicycle.models.lpm.defects import ToothDefect
 from epicycle.pipeline import evidence as ev
-from epicycle.pipeline.indicator_table import PlanetaryContext, carrier_windows
+from epicycle.pipeline.indicator_table import (
+    PLANETARY_ANTI_ALIAS,
+    PlanetaryContext,
+    carrier_windows,
+)
 from epicycle.pipeline.resample import order_track
 from epicycle.pipeline.speed.tacho import speed_profile
 from epicycle.pipeline.tsa.local_separation import local_planet_averages
@@ -48,6 +52,7 @@ def test_local_evidence_names_the_spalled_planet(
         samples_per_rev=ctx.samples_per_rev,
         max_order=ctx.max_order,
         train=ctx.train,
+        anti_alias=PLANETARY_ANTI_ALIAS,
     )
     (win,) = carrier_windows(ang, default_window_revs(cfg))
     local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
