@@ -2,9 +2,13 @@
 
 ``--model lpm`` (default) runs the linear lumped-parameter model (planar/3d/torsional/bench);
 ``--model nonlinear`` the non-linear torsional model (Hertzian contact, contact loss,
-Newton–Raphson Newmark). ``--defect`` gives a defect with physical sizes (syntax in
-:func:`epicycle.models.crack_spall.parse_defect`, e.g. ``crack:length_mm=5.7,angle_deg=70``);
-for the linear model it is turned into the equivalent stiffness drop by the tooth model.
+Newton–Raphson Newmark); ``--model phenomenological`` the independent signal model of
+:mod:`epicycle.models.phenomenological` (validation data that the LPM did not make; its
+faults ``sun-crack``/``planet-spall``/``ring-spall`` are local tooth faults of the sun, planet
+``--planet`` (flank ``--flank``) and ring). ``--defect`` gives a defect with physical sizes
+(syntax in :func:`epicycle.models.crack_spall.parse_defect`, e.g.
+``crack:length_mm=5.7,angle_deg=70``); for the linear model it is turned into the equivalent
+stiffness drop by the tooth model.
 ``--scenario S.toml`` reads the regime, fault and acquisition settings from a scenario file
 (:mod:`epicycle.models.scenario_file`); options given on the command line override its keys.
 """
@@ -52,9 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--single-set", action="store_true", help="ignore [lpm.bench]")
     p.add_argument(
         "--model",
-        choices=("lpm", "nonlinear"),
+        choices=("lpm", "nonlinear", "phenomenological"),
         default="lpm",
-        help="linear LPM or non-linear torsional model",
+        help="linear LPM, non-linear torsional model, or the independent phenomenological "
+        "signal model",
     )
     p.add_argument(
         "--defect",
@@ -64,7 +69,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "spall:width_mm=35,length_mm=2,depth_mm=2 | breakage:fraction=0.5 | "
         "study-spall | study-crack",
     )
-    p.add_argument("--planet", type=int, default=1, help="damaged planet (1-based), --defect")
+    p.add_argument(
+        "--planet", type=int, default=1, help="damaged planet (1-based): --defect, phenomenological"
+    )
+    p.add_argument(
+        "--flank",
+        choices=("ring", "sun", "both"),
+        default=None,
+        help="phenomenological planet fault: loaded flank (default: drawn from the seed)",
+    )
     p.add_argument("--out", required=True, help="output recording (.uff, .mat, .csv, .h5, ...)")
     p.set_defaults(func=run)
 
@@ -77,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
     spec = scenario_of(args)
     if args.model == "nonlinear":
         rec = _simulate_nonlinear(cfg, args, spec)
+    elif args.model == "phenomenological":
+        rec = _simulate_phenomenological(cfg, args, spec)
     else:
         rec = _simulate_lpm(cfg, args, spec)
     write(rec, args.out)
@@ -127,6 +142,37 @@ def _simulate_nonlinear(
         fs_hz=kw.get("fs_hz", 20480.0),
         seed=spec.seed,
         noise_snr_db=spec.noise_snr_db,
+    )
+
+
+def _simulate_phenomenological(
+    cfg: GearboxConfig, args: argparse.Namespace, spec: ScenarioSpec
+) -> Recording:
+    from epicycle.models.phenomenological import PhenoScenario, simulate_phenomenological
+
+    if spec.load_points is not None or spec.speed_points is not None:
+        raise ConfigError("scenario.speed_points", "the phenomenological model takes no profiles")
+    if spec.fault == "planet-spall+sun-crack" or spec.regime == "variable-load":
+        raise ConfigError(
+            "--fault/--regime",
+            "the phenomenological model has one fault at a time and no variable-load regime",
+        )
+    if args.defect:
+        raise ConfigError("--defect", "physical defects are for the LPM and non-linear models")
+    kw = spec.simulate_kwargs()
+    fields = {
+        k: kw[k]
+        for k in (
+            "regime", "fault", "severity", "speed_rpm", "rpm_from", "rpm_to", "duration_s",
+            "fs_hz", "tacho_joint_error_rev", "load_nm",
+        )
+        if k in kw
+    }  # fmt: skip
+    return simulate_phenomenological(
+        cfg,
+        PhenoScenario(snr_db=spec.noise_snr_db, planet=args.planet, flank=args.flank),
+        seed=spec.seed,
+        **fields,
     )
 
 

@@ -1,0 +1,1 @@
+"""The phenomenological planetary vibration model (independent validation simulator)."""
