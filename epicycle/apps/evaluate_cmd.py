@@ -1,10 +1,15 @@
-"""``epicycle evaluate``: fresh LPM cases → confusion matrix, PD at the designed PFA, ROC-AUC."""
+"""``epicycle evaluate``: fresh LPM cases → confusion matrix, PD at the designed PFA, ROC-AUC.
+
+``--simulator phenomenological`` judges blind cases of the independent model instead
+(:mod:`epicycle.apps.evaluate_blind`).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 
+from epicycle.apps import evaluate_blind
 from epicycle.apps.baseline_cmd import add_defect_model_option
 from epicycle.config import load_config
 from epicycle.errors import ConfigError
@@ -20,8 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--duration-s",
         type=float,
-        default=8.0,
-        help="simulated seconds per case (lengthened, up to 8×, to hold 3 windows)",
+        default=None,
+        help="simulated seconds per case (LPM: 8, lengthened up to 8× to hold 3 windows; "
+        "phenomenological: 12)",
     )
     p.add_argument("--fs-hz", type=float, default=20480.0, help="simulated sample rate, Hz")
     p.add_argument(
@@ -32,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
     add_defect_model_option(p)
+    evaluate_blind.add_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -43,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     from epicycle.rules.montecarlo import MonteCarloSettings
     from epicycle.rules.ruleset import load_rules
 
+    if args.simulator == "phenomenological":
+        return evaluate_blind.run_blind(args)
     cfg = load_config(args.config)
     if cfg.lpm is None:
         raise ConfigError("lpm", f"{args.config}: evaluation simulates cases and needs [lpm]")
@@ -51,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     base = load_baseline(args.baseline)
     window = args.window_revs or base.extractor.get("window_revs")
     st = MonteCarloSettings(
-        duration_s=args.duration_s,
+        duration_s=8.0 if args.duration_s is None else args.duration_s,
         fs_hz=args.fs_hz,
         window_revs=window,
         defect_model=args.defect_model,

@@ -94,6 +94,7 @@ def draw_machine(
     gain: float | None = None,
     planet_scatter: bool = True,
     confounders: bool = True,
+    fault_rng: np.random.Generator | None = None,
 ) -> MachineDraw:
     """Draw one record's random properties.
 
@@ -113,6 +114,9 @@ def draw_machine(
         Per-planet mesh amplitude scatter (±10 %; off for analytic checks).
     confounders : bool
         Shaft unbalance, carrier eccentricity and line frequency (off: all zero).
+    fault_rng : numpy.random.Generator, optional
+        Source of the fault's properties (tooth, flank, ring-defect position, modulation and
+        impact strength), so that one machine can carry different faults; default ``rng``.
 
     Returns
     -------
@@ -131,10 +135,9 @@ def draw_machine(
     )
     spacing = 1.0 / n_planets
     window = PassWindow(float(rng.uniform(0.15, 0.35) * spacing), float(rng.uniform(0.03, 0.2)))
-    chosen_flank = flank if flank is not None else str(rng.choice(["ring", "sun", "both"]))
     on = 1.0 if confounders else 0.0
     line_first = on * first * rng.uniform(0.01, 0.1)
-    return MachineDraw(
+    machine = dict(
         ring_amplitudes=ring_a,
         ring_phases_rad=ring_p,
         sun_amplitudes=sun_a,
@@ -147,14 +150,6 @@ def draw_machine(
         sun_path_share=float(rng.uniform(0.5, 0.9)),
         level_exponent=float(rng.uniform(1.0, 2.0)),
         resonances=resonances,
-        impact_amplitude=float(first * rng.uniform(0.6, 1.5)),
-        impact_jitter=float(rng.uniform(0.05, 0.25)),
-        modulation_depth=float(rng.uniform(0.15, 0.4)),
-        modulation_phase_rad=float(rng.choice([-1.0, 1.0]) * rng.uniform(0.1, 0.4)),
-        modulation_width_cycles=float(rng.uniform(0.4, 1.0)),
-        fault_tooth_rev=float(rng.uniform(0.0, 1.0)),
-        ring_defect_rev=float(rng.uniform(0.0, 1.0)),
-        flank=chosen_flank,
         unbalance_sun=on * first * float(rng.uniform(0.02, 0.15)),
         unbalance_carrier=on * first * float(rng.uniform(0.02, 0.15)),
         unbalance_phases_rad=(float(rng.uniform(-np.pi, np.pi)), float(rng.uniform(-np.pi, np.pi))),
@@ -165,4 +160,16 @@ def draw_machine(
         line_phases_rad=tuple(rng.uniform(-np.pi, np.pi, 4).tolist()),
         pink_share=float(rng.uniform(0.0, 0.6)),
         gain=float(gain if gain is not None else np.exp(rng.uniform(np.log(0.5), np.log(2.0)))),
+    )
+    fr = rng if fault_rng is None else fault_rng
+    return MachineDraw(
+        **machine,  # type: ignore[arg-type]
+        impact_amplitude=float(first * fr.uniform(0.6, 1.5)),
+        impact_jitter=float(fr.uniform(0.05, 0.25)),
+        modulation_depth=float(fr.uniform(0.15, 0.4)),
+        modulation_phase_rad=float(fr.choice([-1.0, 1.0]) * fr.uniform(0.1, 0.4)),
+        modulation_width_cycles=float(fr.uniform(0.4, 1.0)),
+        fault_tooth_rev=float(fr.uniform(0.0, 1.0)),
+        ring_defect_rev=float(fr.uniform(0.0, 1.0)),
+        flank=flank if flank is not None else str(fr.choice(["ring", "sun", "both"])),
     )

@@ -12,6 +12,8 @@ amplitude and phase of one planet's mesh (Feng & Zuo 2012, J. Sound Vib. 331, 49
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -27,8 +29,9 @@ def mesh_sum(
     weights: FloatArray,
     am_depth: FloatArray | None = None,
     pm_rad: FloatArray | None = None,
+    planets: Sequence[int] | None = None,
 ) -> FloatArray:
-    """Σ_k w_k(t)·L(t)·(1 − a_k(t))·Σ_h A_h·cos(2π h (m(t) + φ_k) + χ_h + b_k(t)).
+    """Σ_k w_k(t)·L(t)·(1 − a_k(t))·Σ_h A_h·cos(h (2π (m(t) + φ_k) + b_k(t)) + χ_h).
 
     Parameters
     ----------
@@ -43,7 +46,10 @@ def mesh_sum(
     weights : ndarray
         Path gains w_k(t), samples × N.
     am_depth, pm_rad : ndarray, optional
-        Fault amplitude modulation a_k(t) (0–1) and phase modulation b_k(t) (rad), samples × N.
+        Fault amplitude modulation a_k(t) (0–1) and phase modulation b_k(t) (rad, a shift of
+        the mesh: h·b on harmonic h), samples × N.
+    planets : sequence of int, optional
+        Only these planets' terms (default: all).
 
     Returns
     -------
@@ -51,16 +57,23 @@ def mesh_sum(
         Acceleration at the sensor, m/s².
     """
     out = np.zeros_like(mesh_cycles)
-    for k, phase in enumerate(np.asarray(phases_cycles, dtype=float)):
-        arg = 2 * np.pi * (mesh_cycles + phase)
-        extra = 0.0 if pm_rad is None else pm_rad[:, k]
-        planet = np.zeros_like(mesh_cycles)
-        for h, (amp, chi) in enumerate(zip(amplitudes, harmonic_phases_rad, strict=True), 1):
-            planet += amp * np.cos(h * arg + chi + h * extra)
+    coef = np.asarray(amplitudes) * np.exp(1j * np.asarray(harmonic_phases_rad))
+    phases = np.asarray(phases_cycles, dtype=float)
+    for k in range(phases.size) if planets is None else planets:
+        # one complex exponential per planet, harmonics by recurrence z^h
+        arg = 2 * np.pi * (mesh_cycles + phases[k])
+        if pm_rad is not None:
+            arg = arg + pm_rad[:, k]
+        z = np.exp(1j * arg)
+        zh = z.copy()
+        planet = np.zeros(mesh_cycles.shape, dtype=complex)
+        for c in coef:
+            planet += c * zh
+            zh *= z
         gain = weights[:, k] * level
         if am_depth is not None:
             gain = gain * (1.0 - am_depth[:, k])
-        out += gain * planet
+        out += gain * planet.real
     return out
 
 

@@ -57,6 +57,7 @@ def simulate_phenomenological(
     scenario: PhenoScenario | None = None,
     *,
     seed: int | None = None,
+    machine_seed: int | None = None,
     **fields: Any,
 ) -> Recording:
     """Simulate one record of the configured (fixed-ring) gearbox (module docstring).
@@ -70,6 +71,10 @@ def simulate_phenomenological(
     seed : int, optional
         Seed of every random draw: the same seed gives the same machine, speed wander and
         noise, so a faulty and a healthy record of one seed differ by the fault only.
+    machine_seed : int, optional
+        Seed of the machine (mesh, paths, resonances, confounders, sensor gain and, when not
+        configured, sensor angle); ``seed`` then draws only the record (start angle, speed
+        wander, noise, the fault's tooth/flank/strength): several records of one machine.
     **fields
         Scenario fields replacing ``scenario``'s (e.g. ``fault="ring", snr_db=6``).
 
@@ -84,9 +89,12 @@ def simulate_phenomenological(
     stage = train.stage
     n_planets = stage.n_planets
     s_draw, s_speed, s_fault, s_noise = np.random.SeedSequence(seed).spawn(4)
+    own = machine_seed is not None
     draw = draw_machine(
-        np.random.default_rng(s_draw), n_planets, sc.fs_hz, flank=sc.flank, gain=sc.gain,
-        planet_scatter=sc.planet_scatter, confounders=sc.confounders,
+        np.random.default_rng(np.random.SeedSequence(machine_seed) if own else s_draw),
+        n_planets, sc.fs_hz, flank=sc.flank, gain=sc.gain, planet_scatter=sc.planet_scatter,
+        confounders=sc.confounders,
+        fault_rng=np.random.default_rng(s_draw.spawn(1)[0]) if own else None,
     )  # fmt: skip
     rng_speed = np.random.default_rng(s_speed)
     n = round(sc.duration_s * sc.fs_hz)
@@ -108,7 +116,7 @@ def simulate_phenomenological(
     channels: list[Channel] = []
     truth_angles: list[float] = []
     for i, sensor in enumerate(cfg.sensors):
-        angle_deg = _sensor_angle_deg(sensor, seed, i)
+        angle_deg = _sensor_angle_deg(sensor, seed if machine_seed is None else machine_seed, i)
         truth_angles.append(angle_deg)
         acc = _sensor_signal(
             stage, angles, times, draw, sc, angle_deg / 360.0 + origin_rev, level, ratio,
@@ -121,6 +129,7 @@ def simulate_phenomenological(
         channels.append(Channel("torque", np.full(n, sun_nm), sc.fs_hz, "torque", "N*m"))
     meta = _metadata(cfg, sc, draw, seed, origin_rev, speed, harmonics, truth_angles)
     meta["start_input_rev"] = start_rev
+    meta["machine_seed"] = machine_seed
     return Recording(channels, source="epicycle.models.phenomenological", metadata=meta)
 
 
@@ -164,29 +173,25 @@ def _sensor_signal(
     )  # fmt: skip
     phases = mesh_phases(stage)
     h = slice(0, harmonics)
-    ring = mesh_sum(
-        angles.mesh, phases["ring"], np.asarray(draw.ring_amplitudes[h]),
-        np.asarray(draw.ring_phases_rad[h]), level, weights, fx.ring_am, fx.ring_pm,
+    meshes = (
+        (phases["ring"], draw.ring_amplitudes[h], draw.ring_phases_rad[h], weights,
+         fx.ring_am, fx.ring_pm),
+        (phases["sun"] + draw.sun_ring_offset_cycles, draw.sun_amplitudes[h],
+         draw.sun_phases_rad[h], sun_path(draw, weights), fx.sun_am, fx.sun_pm),
     )  # fmt: skip
-    sun = mesh_sum(
-        angles.mesh, phases["sun"] + draw.sun_ring_offset_cycles,
-        np.asarray(draw.sun_amplitudes[h]), np.asarray(draw.sun_phases_rad[h]), level,
-        sun_path(draw, weights), fx.sun_am, fx.sun_pm,
-    )  # fmt: skip
-    healthy_extra = unbalance(draw, angles.input, angles.carrier, ratio) + line_pickup(draw, times)
-    signal = ring + sun + healthy_extra
-    if fx.ring_am is None and fx.sun_am is None:
-        reference = signal
-    else:  # the noise is set against the healthy vibration: a fault does not change it
-        healthy = mesh_sum(
-            angles.mesh, phases["ring"], np.asarray(draw.ring_amplitudes[h]),
-            np.asarray(draw.ring_phases_rad[h]), level, weights,
-        ) + mesh_sum(
-            angles.mesh, phases["sun"] + draw.sun_ring_offset_cycles,
-            np.asarray(draw.sun_amplitudes[h]), np.asarray(draw.sun_phases_rad[h]), level,
-            sun_path(draw, weights),
-        )  # fmt: skip
-        reference = healthy + healthy_extra
+    extra = unbalance(draw, angles.input, angles.carrier, ratio) + line_pickup(draw, times)
+    # the noise is set against the healthy vibration: a fault does not change it
+    reference = extra.copy()
+    signal = extra.copy()
+    for phase, amps, chis, w, am, pm in meshes:
+        a, c = np.asarray(amps), np.asarray(chis)
+        healthy = mesh_sum(angles.mesh, phase, a, c, level, w)
+        reference += healthy
+        signal += healthy
+        if am is not None and pm is not None:
+            hit = [k for k in range(am.shape[1]) if np.any(am[:, k] > 0)]
+            signal += mesh_sum(angles.mesh, phase, a, c, level, w, am, pm, planets=hit)
+            signal -= mesh_sum(angles.mesh, phase, a, c, level, w, planets=hit)
     signal = signal + ringing(
         fx.impact_times_s, fx.impact_amplitudes, draw.resonances, sc.fs_hz, times.size
     )

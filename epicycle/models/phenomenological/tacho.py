@@ -73,15 +73,23 @@ def band_edges(
 def pulse_signal(
     starts_s: FloatArray, ends_s: FloatArray, times_s: FloatArray, fs_hz: float, edge: str
 ) -> FloatArray:
-    """Pulse train (V) high between each start and end, edges as two-sample linear ramps."""
-    level = np.zeros_like(times_s)
-    for t0, t1 in zip(starts_s, ends_s, strict=True):
-        lo = max(0, int(np.floor((t0 - times_s[0]) * fs_hz)) - 1)
-        hi = min(times_s.size, int(np.ceil((t1 - times_s[0]) * fs_hz)) + 2)
-        t = times_s[lo:hi]
-        rise = np.clip((t - t0) * fs_hz / 2 + 0.5, 0.0, 1.0)
-        fall = np.clip((t - t1) * fs_hz / 2 + 0.5, 0.0, 1.0)
-        level[lo:hi] += rise - fall
+    """Pulse train (V) high between each start and end, edges as two-sample linear ramps.
+
+    The step function of the bands, corrected at the two samples that straddle each edge to
+    the ramp clip((t − t_e)·fs/2 + ½, 0, 1) (the only samples where ramp and step differ).
+    """
+    t = np.asarray(times_s, dtype=float)
+    level = (
+        np.searchsorted(starts_s, t, side="right") - np.searchsorted(ends_s, t, side="right")
+    ).astype(float)
+    for edges, sign in ((starts_s, 1.0), (ends_s, -1.0)):
+        j = np.floor((edges - t[0]) * fs_hz).astype(np.int64)
+        for idx in (j, j + 1):
+            ok = (idx >= 0) & (idx < t.size)
+            tj = t[idx[ok]]
+            ramp = np.clip((tj - edges[ok]) * fs_hz / 2 + 0.5, 0.0, 1.0)
+            step = (tj >= edges[ok]).astype(float)
+            np.add.at(level, idx[ok], sign * (ramp - step))
     high = HIGH_V * np.clip(level, 0.0, 1.0)
     return HIGH_V - high if edge == "falling" else high
 

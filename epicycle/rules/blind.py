@@ -1,0 +1,417 @@
+"""Blind evaluation on the independent phenomenological simulator: does detection transfer?
+
+The LPM sets the thresholds (the baseline's Monte-Carlo); ``epicycle evaluate`` on the LPM
+then measures the detectors on the model that designed them. This module measures them on a
+signal model that is not the LPM (:mod:`epicycle.models.phenomenological`), as a new user
+would meet a machine: each simulated *machine* (its own mesh harmonics, paths, resonances,
+confounders and sensor gain, from one machine seed) gives healthy and faulty records (sun,
+planet, ring tooth faults at each severity, each regime), judged by :func:`diagnose`
+
+* **zero-shot**: with the LPM baseline as it is;
+* **commissioned**: with the LPM baseline commissioned on ``commissioning_records`` healthy
+  records of the same machine (:func:`~epicycle.rules.baseline.commission_recordings`, the
+  ``epicycle baseline --from-recordings --prior`` path).
+
+No threshold is ever fitted to these cases: they only measure. Rates carry Clopper–Pearson
+intervals (Clopper & Pearson 1934): with 8–16 cases per cell a PD of 0.9 is compatible with
+anything from ~0.5 to ~1.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from epicycle.config import GearboxConfig
+from epicycle.core import Recording
+from epicycle.errors import ConfigError, SignalError
+from epicycle.rules.baseline import Baseline, commission_recordings
+from epicycle.rules.diagnosis import diagnose, extract_indicators
+from epicycle.rules.identify import label_of
+from epicycle.rules.ruleset import RuleSet, load_rules
+from epicycle.rules.thresholds import proportion
+
+log = logging.getLogger(__name__)
+
+MODES = ("zero-shot", "commissioned")
+BlindSimulator = Callable[..., Recording]
+
+
+@dataclass(frozen=True)
+class BlindSettings:
+    """The blind cases (defaults: issue #17's acceptance set).
+
+    Parameters
+    ----------
+    machines : int
+        Simulated machines; each gets every fault × severity × regime once and
+        ``healthy_per_regime`` healthy records per regime.
+    duration_s, fs_hz, snr_db : float
+        Record length (s), sample rate (Hz), SNR over the healthy vibration (dB).
+    speed_rpm : float
+        Input speed of the stationary records, rpm.
+    rpm_from, rpm_to : float
+        Run-up limits, rpm.
+    severities : tuple of float
+        Fault sizes (1: the model's reference defect).
+    faults : tuple of str
+        Faulty components (``sun``, ``planet``, ``ring``).
+    regimes : tuple of str
+        ``stationary``, ``run-up`` (or ``run-down``, ``variable-speed``).
+    healthy_per_regime : int
+        Healthy test records per machine and regime.
+    commissioning_records : int
+        Healthy records per machine for the commissioned mode (regimes in turn).
+    seed : int
+        Master seed of the machines and records.
+    """
+
+    machines: int = 4
+    duration_s: float = 12.0
+    fs_hz: float = 20480.0
+    snr_db: float = 6.0
+    speed_rpm: float = 1500.0
+    rpm_from: float = 600.0
+    rpm_to: float = 1500.0
+    severities: tuple[float, ...] = (0.5, 1.0)
+    faults: tuple[str, ...] = ("sun", "planet", "ring")
+    regimes: tuple[str, ...] = ("stationary", "run-up")
+    healthy_per_regime: int = 2
+    commissioning_records: int = 3
+    seed: int = 2000
+
+    def __post_init__(self) -> None:
+        if self.machines < 1:
+            raise ConfigError("machines", f"must be positive, got {self.machines}")
+        if self.commissioning_records < 1:
+            raise ConfigError("commissioning_records", "must be positive")
+        bad = set(self.faults) - {"sun", "planet", "ring"}
+        if bad:
+            raise ConfigError("faults", f"{sorted(bad)} are not sun, planet or ring")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able copy."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class BlindCase:
+    """One record of one machine: ``fault`` ``none`` for healthy and commissioning records."""
+
+    machine: int
+    machine_seed: int
+    seed: int
+    regime: str
+    fault: str
+    severity: float
+    planet: int
+    commissioning: bool = False
+
+    @property
+    def truth(self) -> str:
+        """Class label (``none``, ``sun``, ``planet2``, ``ring``)."""
+        return label_of(self.fault, self.planet if self.fault == "planet" else None)
+
+
+@dataclass(frozen=True)
+class BlindOutcome:
+    """Verdicts of one test case in every mode (``None``: the mode could not judge it)."""
+
+    case: BlindCase
+    verdict: dict[str, str]
+    identified: dict[str, str]
+    error: str = ""
+
+
+def plan_blind(
+    cfg: GearboxConfig, st: BlindSettings
+) -> list[tuple[list[BlindCase], list[BlindCase]]]:
+    """Commissioning and test cases of every machine (seeds from ``st.seed``)."""
+    if cfg.gearbox is None:
+        raise ConfigError("gearbox", "the blind evaluation needs a [gearbox] section")
+    rng = np.random.default_rng(st.seed)
+    n_planets = cfg.gearbox.planets
+    plan = []
+    for m in range(st.machines):
+        mseed = int(rng.integers(2**31))
+
+        def case(regime: str, fault: str, sev: float, comm: bool = False) -> BlindCase:
+            planet = int(rng.integers(1, n_planets + 1))
+            seed = int(rng.integers(2**31))
+            return BlindCase(m, mseed, seed, regime, fault, sev, planet, comm)  # noqa: B023
+
+        comm = [
+            case(st.regimes[i % len(st.regimes)], "none", 0.0, True)
+            for i in range(st.commissioning_records)
+        ]
+        tests = [case(r, "none", 0.0) for r in st.regimes for _ in range(st.healthy_per_regime)]
+        tests += [case(r, f, s) for f in st.faults for s in st.severities for r in st.regimes]
+        plan.append((comm, tests))
+    return plan
+
+
+def _default_simulator() -> BlindSimulator:
+    module = importlib.import_module("epicycle.models.phenomenological")
+    fn: BlindSimulator = module.simulate_phenomenological
+    return fn
+
+
+def simulate_blind(
+    cfg: GearboxConfig, case: BlindCase, st: BlindSettings, simulate: BlindSimulator | None = None
+) -> Recording:
+    """The record of ``case`` (phenomenological model unless ``simulate`` is given)."""
+    sim = simulate or _default_simulator()
+    return sim(
+        cfg,
+        seed=case.seed,
+        machine_seed=case.machine_seed,
+        regime=case.regime,
+        speed_rpm=st.speed_rpm,
+        rpm_from=st.rpm_from,
+        rpm_to=st.rpm_to,
+        fault=case.fault,
+        severity=case.severity if case.fault != "none" else 1.0,
+        planet=case.planet,
+        snr_db=st.snr_db,
+        duration_s=st.duration_s,
+        fs_hz=st.fs_hz,
+    )
+
+
+def _judge(
+    rec: Recording, cfg: GearboxConfig, bases: dict[str, Baseline], rules: RuleSet
+) -> tuple[dict[str, str], dict[str, str]]:
+    verdict, named = {}, {}
+    tables: dict[str, Any] = {}
+    for mode, base in bases.items():
+        key = repr(sorted(base.extractor.items())) if base.extractor else ""
+        if key not in tables:
+            tables[key] = extract_indicators(rec, cfg, base)
+        d = diagnose(rec, cfg, base, rules, table=tables[key])
+        verdict[mode] = d.verdict
+        comp, planet = d.identified
+        named[mode] = label_of(comp, planet)
+    return verdict, named
+
+
+def run_machine(
+    cfg: GearboxConfig,
+    prior: Baseline,
+    comm: Sequence[BlindCase],
+    tests: Sequence[BlindCase],
+    st: BlindSettings,
+    rules: RuleSet | None = None,
+    modes: Sequence[str] = MODES,
+    simulate: BlindSimulator | None = None,
+) -> list[BlindOutcome]:
+    """Commission (when asked) and judge every test case of one machine."""
+    rules = rules or load_rules()
+    bases = {"zero-shot": prior} if "zero-shot" in modes else {}
+    if "commissioned" in modes:
+        recs = [simulate_blind(cfg, c, st, simulate) for c in comm]
+        bases["commissioned"] = commission_recordings(recs, cfg, prior=prior, rules=rules)
+    out = []
+    for case in tests:
+        rec = simulate_blind(cfg, case, st, simulate)
+        try:
+            verdict, named = _judge(rec, cfg, bases, rules)
+        except SignalError as err:
+            # a record the pipeline refuses is not a detection (nor a false alarm): counted
+            # as "healthy" with the reason kept, as a user would see no alarm
+            log.warning("machine %d case %s refused: %s", case.machine, case.truth, err)
+            out.append(BlindOutcome(case, dict.fromkeys(bases, "healthy"), {}, str(err)))
+            continue
+        out.append(BlindOutcome(case, verdict, named))
+    return out
+
+
+def _machine_job(args: tuple[Any, ...]) -> list[BlindOutcome]:
+    return run_machine(*args)
+
+
+def run_blind(
+    cfg: GearboxConfig,
+    prior: Baseline,
+    st: BlindSettings | None = None,
+    *,
+    rules: RuleSet | None = None,
+    modes: Sequence[str] = MODES,
+    workers: int = 1,
+    simulate: BlindSimulator | None = None,
+) -> BlindReport:
+    """Plan, simulate, commission, judge and summarise (module docstring).
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        The geometry (its ``[tacho]`` and ``[[sensors]]`` are simulated as configured).
+    prior : Baseline
+        The LPM baseline (zero-shot; the prior of the commissioned mode).
+    st : BlindSettings, optional
+        The cases (default: issue #17's acceptance set).
+    rules : RuleSet, optional
+        Default: the shipped rules.
+    modes : sequence of str
+        ``zero-shot`` and/or ``commissioned``.
+    workers : int
+        Processes, one machine each.
+    simulate : callable, optional
+        Replaces the phenomenological simulator (same keyword arguments).
+
+    Returns
+    -------
+    BlindReport
+    """
+    st = st or BlindSettings()
+    bad = set(modes) - set(MODES)
+    if bad or not modes:
+        raise ConfigError("modes", f"{sorted(bad) or modes} not among {MODES}")
+    rules = rules or load_rules()
+    plan = plan_blind(cfg, st)
+    jobs = [(cfg, prior, c, t, st, rules, tuple(modes), simulate) for c, t in plan]
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            results = list(pool.map(_machine_job, jobs))
+    else:
+        results = [_machine_job(j) for j in jobs]
+    outcomes = tuple(o for r in results for o in r)
+    return BlindReport(
+        settings=st.to_dict(),
+        config_hash=cfg.config_hash(),
+        modes={m: summarise(outcomes, m) for m in modes},
+        outcomes=outcomes,
+    )
+
+
+def _rate(hits: int, n: int) -> dict[str, float]:
+    return {**proportion(hits, n).to_dict(), "hits": float(hits)}
+
+
+def _component(label: str) -> str:
+    return label.rstrip("0123456789")
+
+
+def summarise(outcomes: Iterable[BlindOutcome], mode: str) -> dict[str, Any]:
+    """PD, PFA and naming of one mode, per component, regime and severity (CP intervals).
+
+    ``named_component`` counts a detection as named when its component (sun / planet / ring)
+    is the true one; ``named_exact`` also needs the right planet.
+    """
+    judged = [o for o in outcomes if mode in o.verdict]
+    healthy = [o for o in judged if o.case.fault == "none"]
+    faulty = [o for o in judged if o.case.fault != "none"]
+
+    def alarm(o: BlindOutcome) -> bool:
+        return o.verdict[mode] != "healthy"
+
+    out: dict[str, Any] = {
+        "case_false_alarm": _rate(sum(map(alarm, healthy)), len(healthy)),
+        "false_alarm_by_regime": {
+            r: _rate(sum(alarm(o) for o in healthy if o.case.regime == r), n)
+            for r in sorted({o.case.regime for o in healthy})
+            if (n := sum(o.case.regime == r for o in healthy))
+        },
+    }
+    detection: dict[str, Any] = {}
+    for comp in sorted({o.case.fault for o in faulty}):
+        cases = [o for o in faulty if o.case.fault == comp]
+        hit = [o for o in cases if alarm(o)]
+        named = [o for o in hit if _component(o.identified.get(mode, "")) == comp]
+        exact = [o for o in hit if o.identified.get(mode, "") == o.case.truth]
+        detection[comp] = {
+            "pd": _rate(len(hit), len(cases)),
+            "named_component": _rate(len(named), len(hit)),
+            "named_exact": _rate(len(exact), len(hit)),
+            "by_regime": _cells(cases, alarm, lambda o: o.case.regime),
+            "by_severity": _cells(cases, alarm, lambda o: f"{o.case.severity:g}"),
+        }
+    out["detection"] = detection
+    hits = [o for o in faulty if alarm(o)]
+    right = sum(_component(o.identified.get(mode, "")) == o.case.fault for o in hits)
+    out["identification"] = _rate(right, len(hits))
+    labels = sorted(
+        {o.case.truth for o in judged} | {o.identified.get(mode, "none") for o in judged}
+    )
+    idx = {lab: i for i, lab in enumerate(labels)}
+    conf = np.zeros((len(labels), len(labels)), dtype=int)
+    for o in judged:
+        got = o.identified.get(mode, "none") if alarm(o) else "none"
+        conf[idx[o.case.truth], idx[got]] += 1
+    out["labels"] = labels
+    out["confusion"] = conf.tolist()
+    out["refused"] = sum(bool(o.error) for o in judged)
+    return out
+
+
+def _cells(
+    cases: Sequence[BlindOutcome],
+    alarm: Callable[[BlindOutcome], bool],
+    key: Callable[[BlindOutcome], str],
+) -> dict[str, dict[str, float]]:
+    groups: dict[str, list[BlindOutcome]] = {}
+    for o in cases:
+        groups.setdefault(key(o), []).append(o)
+    return {k: _rate(sum(map(alarm, g)), len(g)) for k, g in sorted(groups.items())}
+
+
+@dataclass(frozen=True)
+class BlindReport:
+    """Numbers of a blind evaluation (JSON via :meth:`to_json_dict`)."""
+
+    settings: dict[str, Any]
+    config_hash: str
+    modes: dict[str, dict[str, Any]]
+    outcomes: tuple[BlindOutcome, ...] = field(default=(), repr=False)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """JSON-able summary, with one row per case."""
+        return {
+            "simulator": "phenomenological",
+            "settings": self.settings,
+            "config_hash": self.config_hash,
+            "modes": self.modes,
+            "cases": [
+                {**asdict(o.case), "truth": o.case.truth, "verdict": o.verdict,
+                 "identified": o.identified, "error": o.error}
+                for o in self.outcomes
+            ],
+        }  # fmt: skip
+
+    def format(self) -> str:
+        """Human-readable report, one block per mode."""
+        rows = [
+            f"blind evaluation on the phenomenological simulator: {self.settings['machines']} "
+            f"machines, {self.settings['duration_s']:g} s at {self.settings['snr_db']:g} dB SNR"
+        ]
+        for mode, s in self.modes.items():
+            rows.append(f"[{mode}]")
+            rows.append(f"  case false alarms: {_fmt(s['case_false_alarm'])}")
+            rows += [f"    {r}: {_fmt(v)}" for r, v in s["false_alarm_by_regime"].items()]
+            for comp, d in s["detection"].items():
+                rows.append(
+                    f"  PD {comp}: {_fmt(d['pd'])}; named {_fmt(d['named_component'])} "
+                    f"(exact {_fmt(d['named_exact'])})"
+                )
+                rows += [f"    {r}: {_fmt(v)}" for r, v in d["by_regime"].items()]
+                rows += [f"    severity {k}: {_fmt(v)}" for k, v in d["by_severity"].items()]
+            rows.append(f"  component named correctly: {_fmt(s['identification'])}")
+            width = max(len(x) for x in s["labels"]) + 2
+            rows.append("  confusion (rows: true, columns: identified; undetected → none)")
+            rows.append("  " + " " * width + "".join(f"{x:>{width}}" for x in s["labels"]))
+            rows += [
+                "  " + f"{t:<{width}}" + "".join(f"{v:>{width}}" for v in r)
+                for t, r in zip(s["labels"], s["confusion"], strict=True)
+            ]
+        return "\n".join(rows)
+
+
+def _fmt(r: dict[str, float]) -> str:
+    if not r.get("n"):
+        return "n/a (0 cases)"
+    return f"{r['value']:.3f} [{r['low']:.3f}, {r['high']:.3f}] ({int(r['hits'])}/{int(r['n'])})"
