@@ -330,3 +330,25 @@ def test_bad_input_is_a_config_error() -> None:
     held = cfg.model_copy(update={"gearbox": gb.model_copy(update={"fixed": "carrier"})})
     with pytest.raises(ConfigError, match="fixed ring"):
         simulate_phenomenological(held, PhenoScenario(duration_s=0.5))
+
+
+def test_five_planets_cancel_too() -> None:
+    """A 20/30/80 five-planet set ((Z_s + Z_r)/N = 20): only carrier orders 5k remain."""
+    cfg = _cfg(FOUR)
+    gb = cfg.gearbox
+    assert gb is not None
+    five = {"sun_teeth": 20, "planet_teeth": 30, "ring_teeth": 80, "planets": 5}
+    cfg = cfg.model_copy(update={"gearbox": gb.model_copy(update=five)})
+    rpm = 5.0 * 60.0 / abs(GearTrain.from_config(cfg).ratio("carrier"))  # carrier 5 Hz
+    x = _clean(cfg, rpm, 4.0)
+    spec = np.abs(np.fft.rfft(x)) / x.size
+    off = np.arange(spec.size) % (20 * 5) != 0
+    assert spec[off].max() < 1e-9 * spec.max()
+
+
+def test_variable_speed_stays_within_its_limits() -> None:
+    cfg = _cfg(B2B)
+    sc = PhenoScenario(regime="variable-speed", rpm_from=500.0, rpm_to=1200.0, duration_s=6.0)
+    rec = simulate_phenomenological(cfg, sc, seed=3)
+    assert 500.0 <= rec.metadata["rpm_min"] < rec.metadata["rpm_max"] <= 1200.0
+    assert rec.metadata["rpm_max"] - rec.metadata["rpm_min"] > 50.0
