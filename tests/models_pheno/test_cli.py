@@ -61,3 +61,19 @@ def test_evaluate_options() -> None:
          "phenomenological", "--machines", "2", "--mode", "zero-shot", "--severities", "1"],
     )  # fmt: skip
     assert (args.simulator, args.machines, args.mode) == ("phenomenological", 2, "zero-shot")
+
+
+def test_lpm_signature_adapter() -> None:
+    from epicycle.models.phenomenological import simulate_lpm_signature
+
+    cfg = load_config(FOUR)
+    a = simulate_lpm_signature(
+        cfg, fault="sun-crack", noise_snr_db=6.0, seed=1, duration_s=0.5, speed_rpm=900.0,
+        variant=None, tacho_joint_error_rev=0.0,
+    )  # fmt: skip
+    b = simulate_phenomenological(
+        cfg, seed=1, fault="sun", snr_db=6.0, duration_s=0.5, speed_rpm=900.0
+    )
+    assert np.array_equal(a.channels["acc_ring"].samples, b.channels["acc_ring"].samples)
+    with pytest.raises(ConfigError, match="load_points"):
+        simulate_lpm_signature(cfg, duration_s=0.5, load_points=((0.0, 1.0),))

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 from epicycle.models.phenomenological.draws import MachineDraw, draw_machine
+from epicycle.models.phenomenological.lpm_signature import simulate_lpm_signature
 from epicycle.models.phenomenological.scenario import FAULT_ALIASES, PhenoScenario
 from epicycle.models.phenomenological.synth import simulate_phenomenological
 
@@ -15,5 +16,6 @@ __all__ = [
     "MachineDraw",
     "PhenoScenario",
     "draw_machine",
+    "simulate_lpm_signature",
     "simulate_phenomenological",
 ]
