@@ -23,6 +23,11 @@ from epicycle.models.phenomenological.paths import PassWindow
 
 RESONANCE_BAND_HZ = (1500.0, 6000.0)
 MAX_HARMONICS = 6
+#: Impact amplitude at severity 1 over the first ring-mesh harmonic (uniform range): on the
+#: best path a severe defect's impacts peak at 2–6× the healthy vibration RMS (≈ half the
+#: first harmonic), a clearly impulsive signal at 30 dB SNR that sinks into 6 dB noise
+#: outside its resonance band; severity 0.5 halves it.
+IMPACT_PER_MESH = (1.0, 3.0)
 
 
 @dataclass(frozen=True)
@@ -164,7 +169,7 @@ def draw_machine(
     fr = rng if fault_rng is None else fault_rng
     return MachineDraw(
         **machine,  # type: ignore[arg-type]
-        impact_amplitude=float(first * fr.uniform(0.6, 1.5)),
+        impact_amplitude=float(first * fr.uniform(*IMPACT_PER_MESH)),
         impact_jitter=float(fr.uniform(0.05, 0.25)),
         modulation_depth=float(fr.uniform(0.15, 0.4)),
         modulation_phase_rad=float(fr.choice([-1.0, 1.0]) * fr.uniform(0.1, 0.4)),
