@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from epicycle.acquisition.units import STANDARD_GRAVITY_M_PER_S2
 from epicycle.config import GearboxConfig, SensorSection
 from epicycle.core import Channel, Recording, SensorInfo
 from epicycle.kinematics import mesh_phases
@@ -49,7 +50,6 @@ from epicycle.models.phenomenological.speed import integrated_revs, regime_knots
 from epicycle.models.phenomenological.tacho import band_edges, first_edge_s, pulse_signal
 
 FloatArray = NDArray[np.float64]
-G_MPS2 = 9.80665
 
 
 def simulate_phenomenological(
@@ -204,7 +204,7 @@ def _sensor_signal(
 def _acc_channel(sensor: SensorSection, samples: FloatArray, fs_hz: float) -> Channel:
     sens = None
     if sensor.sensitivity_mv_per_g is not None:
-        sens = sensor.sensitivity_mv_per_g * 1e-3 / G_MPS2
+        sens = sensor.sensitivity_mv_per_g * 1e-3 / STANDARD_GRAVITY_M_PER_S2
     info = SensorInfo(sensor.location, sensor.direction, sensor.angle_deg, sens)
     return Channel(sensor.channel, samples, fs_hz, "acceleration", "m/s^2", sensor=info)
 
