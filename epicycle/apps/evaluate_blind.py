@@ -38,7 +38,6 @@ def add_options(p: argparse.ArgumentParser) -> None:
         "--commissioning-records", type=int, default=3, help="healthy records per machine (3)"
     )
     g.add_argument("--severities", default="0.5,1", help="fault sizes, comma-separated (0.5,1)")
-    g.add_argument("--workers", type=int, default=1, help="processes, one machine each")
 
 
 def run_blind(args: argparse.Namespace) -> int:
@@ -68,7 +67,8 @@ def run_blind(args: argparse.Namespace) -> int:
         st,
         rules=load_rules(args.rules),
         modes=modes,
-        workers=args.workers,
+        # evaluate's own --workers (when the command has one): processes, one machine each
+        workers=int(getattr(args, "workers", None) or 1),
     )
     print(json.dumps(report.to_json_dict(), indent=2) if args.json else report.format())
     return 0

@@ -232,7 +232,9 @@ def run_machine(
 
 
 def _machine_job(args: tuple[Any, ...]) -> list[BlindOutcome]:
-    return run_machine(*args)
+    out = run_machine(*args)
+    log.info("machine %d: %d cases judged", args[2][0].machine if args[2] else -1, len(out))
+    return out
 
 
 def run_blind(
