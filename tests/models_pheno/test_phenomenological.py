@@ -352,3 +352,22 @@ def test_variable_speed_stays_within_its_limits() -> None:
     rec = simulate_phenomenological(cfg, sc, seed=3)
     assert 500.0 <= rec.metadata["rpm_min"] < rec.metadata["rpm_max"] <= 1200.0
     assert rec.metadata["rpm_max"] - rec.metadata["rpm_min"] > 50.0
+
+
+@pytest.mark.parametrize("name", [B2B, FOUR])
+@pytest.mark.parametrize(("fault", "key"), [("sun", "sun"), ("ring", "ring")])
+def test_fault_line_in_the_envelope_spectrum(name: str, fault: str, key: str) -> None:
+    """The fault's own signal (faulty − healthy record of one seed) has its strongest envelope
+    line near the fault frequency exactly at it (SPEC §2)."""
+    from scipy import signal
+
+    cfg = _cfg(name)
+    rpm = 1500.0
+    healthy = _clean(cfg, rpm, 4.0, seed=21)
+    faulty = _clean(cfg, rpm, 4.0, seed=21, fault=fault, severity=1.0)
+    env = np.abs(signal.hilbert(faulty - healthy))
+    spec = np.abs(np.fft.rfft((env - env.mean()) * np.hanning(env.size)))
+    f = np.fft.rfftfreq(env.size, 1 / FS)
+    line = GearTrain.from_config(cfg).event_rates()[key] * rpm / 60.0
+    band = (f > 0.6 * line) & (f < 1.4 * line)
+    assert f[band][np.argmax(spec[band])] == pytest.approx(line, abs=0.5)  # 0.25 Hz bins
