@@ -121,12 +121,20 @@ class BlindCase:
 
 @dataclass(frozen=True)
 class BlindOutcome:
-    """Verdicts of one test case in every mode (``None``: the mode could not judge it)."""
+    """Verdicts of one test case in every mode, with the evidence under the decision.
+
+    ``margin[mode][component]``: the largest ``HI − alert limit`` over the record's windows
+    and the component's health indicators (all planets for ``planet``), so the evidence can be
+    judged apart from the record-level decision (persistence needs several windows);
+    ``windows``: indicator windows of the record.
+    """
 
     case: BlindCase
     verdict: dict[str, str]
     identified: dict[str, str]
     error: str = ""
+    margin: dict[str, dict[str, float]] = field(default_factory=dict)
+    windows: int = 0
 
 
 def plan_blind(
@@ -184,10 +192,22 @@ def simulate_blind(
     )
 
 
+def _margins(base: Baseline, table: Any) -> dict[str, float]:
+    """Largest HI − alert over windows per component (planet: over all planets)."""
+    out: dict[str, float] = {}
+    for key, doc in base.health.items():
+        hi = np.asarray(base.health_indicator(table, key), dtype=float) - doc.alert
+        hi = hi[np.isfinite(hi)]
+        if hi.size:
+            comp = _component(key)
+            out[comp] = max(out.get(comp, -np.inf), float(hi.max()))
+    return out
+
+
 def _judge(
-    rec: Recording, cfg: GearboxConfig, bases: dict[str, Baseline], rules: RuleSet
-) -> tuple[dict[str, str], dict[str, str]]:
-    verdict, named = {}, {}
+    rec: Recording, case: BlindCase, cfg: GearboxConfig, bases: dict[str, Baseline], rules: RuleSet
+) -> BlindOutcome:
+    verdict, named, margin = {}, {}, {}
     tables: dict[str, Any] = {}
     for mode, base in bases.items():
         key = repr(sorted(base.extractor.items())) if base.extractor else ""
@@ -197,7 +217,9 @@ def _judge(
         verdict[mode] = d.verdict
         comp, planet = d.identified
         named[mode] = label_of(comp, planet)
-    return verdict, named
+        margin[mode] = _margins(base, tables[key])
+    windows = max((len(t) for t in tables.values()), default=0)
+    return BlindOutcome(case, verdict, named, margin=margin, windows=windows)
 
 
 def run_machine(
@@ -220,14 +242,12 @@ def run_machine(
     for case in tests:
         rec = simulate_blind(cfg, case, st, simulate)
         try:
-            verdict, named = _judge(rec, cfg, bases, rules)
+            out.append(_judge(rec, case, cfg, bases, rules))
         except SignalError as err:
             # a record the pipeline refuses is not a detection (nor a false alarm): counted
             # as "healthy" with the reason kept, as a user would see no alarm
             log.warning("machine %d case %s refused: %s", case.machine, case.truth, err)
             out.append(BlindOutcome(case, dict.fromkeys(bases, "healthy"), {}, str(err)))
-            continue
-        out.append(BlindOutcome(case, verdict, named))
     return out
 
 
@@ -348,6 +368,38 @@ def summarise(outcomes: Iterable[BlindOutcome], mode: str) -> dict[str, Any]:
     out["labels"] = labels
     out["confusion"] = conf.tolist()
     out["refused"] = sum(bool(o.error) for o in judged)
+    out["windows_per_record"] = float(np.mean([o.windows for o in judged])) if judged else 0.0
+    out["evidence"] = evidence_summary(judged, mode)
+    return out
+
+
+def _auc(pos: Sequence[float], neg: Sequence[float]) -> float:
+    """P(score of a faulty record > score of a healthy one), ties ½ (Mann–Whitney)."""
+    if not pos or not neg:
+        return float("nan")
+    p, n = np.asarray(pos)[:, None], np.asarray(neg)[None, :]
+    return float(np.mean((p > n) + 0.5 * (p == n)))
+
+
+def evidence_summary(outcomes: Sequence[BlindOutcome], mode: str) -> dict[str, Any]:
+    """The evidence apart from the record-level decision, per component: the fraction of
+    faulty records whose own component's HI passes its alert limit in some window (and of
+    healthy records that do), and the ROC-AUC of that largest margin, faulty against
+    healthy records (Hanley & McNeil 1982)."""
+    healthy = [o.margin[mode] for o in outcomes if o.case.fault == "none" and mode in o.margin]
+    out: dict[str, Any] = {}
+    for comp in sorted({o.case.fault for o in outcomes} - {"none"}):
+        faulty = [
+            o.margin[mode][comp]
+            for o in outcomes
+            if o.case.fault == comp and comp in o.margin.get(mode, {})
+        ]
+        neg = [h[comp] for h in healthy if comp in h]
+        out[comp] = {
+            "above_alert": _rate(sum(m > 0 for m in faulty), len(faulty)),
+            "healthy_above_alert": _rate(sum(m > 0 for m in neg), len(neg)),
+            "roc_auc": _auc(faulty, neg),
+        }
     return out
 
 
@@ -380,7 +432,8 @@ class BlindReport:
             "modes": self.modes,
             "cases": [
                 {**asdict(o.case), "truth": o.case.truth, "verdict": o.verdict,
-                 "identified": o.identified, "error": o.error}
+                 "identified": o.identified, "error": o.error, "margin": o.margin,
+                 "windows": o.windows}
                 for o in self.outcomes
             ],
         }  # fmt: skip
@@ -403,6 +456,15 @@ class BlindReport:
                 rows += [f"    {r}: {_fmt(v)}" for r, v in d["by_regime"].items()]
                 rows += [f"    severity {k}: {_fmt(v)}" for k, v in d["by_severity"].items()]
             rows.append(f"  component named correctly: {_fmt(s['identification'])}")
+            rows.append(
+                f"  evidence ({s['windows_per_record']:.1f} windows per record; any window "
+                "over the alert limit, faulty / healthy records; ROC-AUC):"
+            )
+            rows += [
+                f"    {c}: {_fmt(e['above_alert'])} / {_fmt(e['healthy_above_alert'])}; "
+                f"AUC {e['roc_auc']:.2f}"
+                for c, e in s["evidence"].items()
+            ]
             width = max(len(x) for x in s["labels"]) + 2
             rows.append("  confusion (rows: true, columns: identified; undetected → none)")
             rows.append("  " + " " * width + "".join(f"{x:>{width}}" for x in s["labels"]))

@@ -93,3 +93,19 @@ def test_summary_rates_and_intervals() -> None:
     assert conf[lab.index("sun"), lab.index("none")] == 1  # the missed one
     assert conf[lab.index("none"), lab.index("ring")] == 1  # the false alarm
     assert conf.sum() == len(outs)
+
+
+def test_evidence_apart_from_the_decision() -> None:
+    from epicycle.rules.blind import evidence_summary
+
+    def out(fault: str, margin: dict[str, float]) -> BlindOutcome:
+        case = BlindCase(0, 1, 2, "stationary", fault, 1.0, 1)
+        return BlindOutcome(case, {"m": "healthy"}, {"m": "none"}, margin={"m": margin}, windows=1)
+
+    outs = [out("none", {"sun": -1.0, "ring": 0.5}), out("none", {"sun": -0.5, "ring": -2.0})]
+    outs += [out("sun", {"sun": 0.2, "ring": -1.0}), out("sun", {"sun": -0.7, "ring": 0.0})]
+    ev = evidence_summary(outs, "m")
+    assert ev["sun"]["above_alert"]["value"] == 0.5
+    assert ev["sun"]["healthy_above_alert"]["value"] == 0.0
+    # faulty margins 0.2, −0.7 against healthy −1.0, −0.5: 3 of 4 pairs ordered right
+    assert ev["sun"]["roc_auc"] == pytest.approx(0.75)
