@@ -24,11 +24,15 @@ SUBCOMMANDS = (
     "epicycle.apps.kinematics_cmd",
     "epicycle.apps.orders_cmd",
     "epicycle.apps.modal_cmd",
+    "epicycle.apps.calibrate_cmd",
     "epicycle.apps.simulate_cmd",
     "epicycle.apps.baseline_cmd",
     "epicycle.apps.evaluate_cmd",
     "epicycle.apps.diagnose_cmd",
     "epicycle.apps.demo",
+    "epicycle.apps.monitor.cmd",
+    "epicycle.apps.events_cmd",
+    "epicycle.apps.ack_cmd",
 )
 
 
