@@ -2,10 +2,13 @@
 
 * ``--config C --out B.json [--runs N] [--seed S]``: LPM Monte-Carlo baseline
   (:func:`epicycle.rules.montecarlo.monte_carlo_baseline`).
-* ``--from-recordings FILES...``: commissioning on the machine's healthy recordings, starting
-  from ``--prior B0.json`` (or a fresh LPM baseline when the config has ``[lpm]``); in generic
-  mode (no ``[gearbox]``) the baseline is learnt from the recordings alone and this option is
-  required.
+* ``--from-recordings FILES...``: commissioning on the machine's healthy recordings. With a
+  ``[gearbox]`` the planetary indicators are commissioned (:mod:`epicycle.rules.commissioning`),
+  starting from ``--prior B0.json``, else from a fresh LPM baseline (the config's ``[lpm]``,
+  or the documented default model scaled to its tooth counts), covering the recordings' speed
+  range; ``--prior none`` learns the limits from the recordings alone. In generic mode (no
+  ``[gearbox]``) the generic descriptors are learnt from the recordings and this option is
+  required. ``provenance.notes`` names the indicators and the prior.
 """
 
 from __future__ import annotations
@@ -42,7 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="healthy recordings of this machine (commissioning)",
     )
-    p.add_argument("--prior", default=None, help="LPM baseline JSON to commission from")
+    p.add_argument(
+        "--prior",
+        default=None,
+        help="LPM baseline JSON to commission from; 'none' for a data-only baseline "
+        "(default: a fresh LPM baseline of the config)",
+    )
     p.add_argument(
         "--prior-strength", type=float, default=30.0, help="windows the prior is worth (ν0)"
     )
@@ -80,8 +88,10 @@ def _read_all(paths: list[str], cfg: GearboxConfig) -> list[Any]:
 
 
 def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
+    from epicycle.models.default_lpm import with_default_lpm
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
+    cfg, _ = with_default_lpm(cfg)
     if args.runs < 3:
         raise ConfigError("--runs", f"at least 3 runs are needed, got {args.runs}")
     st = MonteCarloSettings(
@@ -100,25 +110,42 @@ def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
 
 def build(args: argparse.Namespace) -> Any:
     """The baseline the arguments ask for."""
-    from epicycle.rules.baseline import commission_recordings, load_baseline
+    from epicycle.rules.baseline import load_baseline
+    from epicycle.rules.commissioning import commission_recordings
     from epicycle.rules.ruleset import load_rules
 
     cfg = load_config(args.config)
     rules = load_rules(args.rules)
     if args.from_recordings is None:
-        if cfg.generic or cfg.lpm is None:
+        if cfg.generic:
             raise ConfigError(
                 "--from-recordings",
-                f"{args.config}: without [gearbox] and [lpm] "
-                "a baseline can only be learnt from recordings",
+                f"{args.config}: without [gearbox] a baseline can only be learnt from recordings",
             )
         return _lpm(args, cfg, rules)
-    prior = load_baseline(args.prior) if args.prior else None
-    if prior is None and not cfg.generic and cfg.lpm is not None:
-        prior = _lpm(args, cfg, rules)
     recs = _read_all(args.from_recordings, cfg)
+    prior, label = None, None
+    if cfg.generic:
+        if args.prior and args.prior != "none":
+            raise ConfigError("--prior", "generic mode (no [gearbox]) learns from the data alone")
+    elif args.prior == "none":
+        label = "none (data only)"
+    elif args.prior:
+        prior, label = load_baseline(args.prior), f"--prior {args.prior}"
+    else:
+        from epicycle.apps.diagnose_cmd import cover_recordings
+
+        covered = cover_recordings(cfg, args.from_recordings)
+        prior = _lpm(args, covered, rules)
+        label = "lpm ([lpm] of the config)" if cfg.lpm is not None else "lpm (default model)"
     return commission_recordings(
-        recs, cfg, prior=prior, rules=rules, prior_strength=args.prior_strength
+        recs,
+        cfg,
+        prior=prior,
+        rules=rules,
+        prior_strength=args.prior_strength,
+        window_revs=args.window_revs,
+        prior_label=label,
     )
 
 
@@ -130,9 +157,14 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
+    notes = base.provenance.notes
+    what = ", ".join(
+        f"{k} {notes[k]}" for k in ("indicators", "prior") if isinstance(notes.get(k), str)
+    )
     print(
-        f"baseline → {args.out} ({base.provenance.kind}, pfa alert {base.pfa_alert:g}, "
-        f"alarm {base.pfa_alarm:g})"
+        f"baseline → {args.out} ({base.provenance.kind}{', ' + what if what else ''}, "
+        f"pfa alert {base.pfa_alert:g}, alarm {base.pfa_alarm:g}, windows "
+        f"{list(base.window_classes()) or 'time'} carrier revs)"
     )
     dm = base.provenance.defect_model
     if dm is not None:

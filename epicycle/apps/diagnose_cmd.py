@@ -225,8 +225,9 @@ def _cached_baseline(
     from epicycle.models.default_lpm import with_default_lpm
 
     full, _ = with_default_lpm(cfg)
-    full = _cover_recordings(full, [i.path for i in items if i.error is None])
-    path = cache_dir() / f"{full.config_hash()[:16]}-{__version__}-{args.baseline_runs}.json"
+    full = cover_recordings(full, [i.path for i in items if i.error is None])
+    # the cache format names the baseline's layout (w: with window classes for short records)
+    path = cache_dir() / f"{full.config_hash()[:16]}-{__version__}-{args.baseline_runs}w.json"
     if path.is_file():
         log.info("using cached LPM baseline %s", path)
         return str(path)
@@ -243,7 +244,7 @@ def _cached_baseline(
     return str(path)
 
 
-def _cover_recordings(cfg: GearboxConfig, paths: Sequence[str]) -> GearboxConfig:
+def cover_recordings(cfg: GearboxConfig, paths: Sequence[str]) -> GearboxConfig:
     """Widen ``[operating]`` to the rpm range actually seen in the recordings (input shaft)."""
     from epicycle.acquisition import read
     from epicycle.kinematics import GearTrain

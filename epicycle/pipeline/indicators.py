@@ -63,7 +63,7 @@ from epicycle.pipeline import tsa
 from epicycle.pipeline.local_separation import local_planet_averages
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.residual import OrderModel, SignalSet, decompose_rows
-from epicycle.pipeline.windows import planet_hunting_revs
+from epicycle.pipeline.windows import MIN_RECORD_REVS, planet_hunting_revs
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -708,18 +708,26 @@ def _part_rows(
 
 
 def carrier_windows(ang: AngleSignal, window_revs: int | None) -> list[AngleSignal]:
-    """Consecutive windows of ``window_revs`` whole carrier revolutions (all when ``None``)."""
+    """Consecutive windows of ``window_revs`` whole carrier revolutions (all when ``None``).
+
+    A signal shorter than one window gives one window of all its whole revolutions; fewer
+    than :data:`~epicycle.pipeline.windows.MIN_RECORD_REVS` raise :class:`SignalError`.
+    """
     if window_revs is None:
         return [slice_revs(ang, round(ang.start_rev), ang.n_revs)]
     if window_revs < 1:
         raise SignalError(f"window_revs must be a positive integer, got {window_revs}")
     count = ang.n_revs // window_revs
-    if count == 0:
-        raise SignalError(
-            f"{ang.channel or 'signal'}: {ang.n_revs} carrier revs, less than one window of "
-            f"{window_revs}"
-        )
     start = round(ang.start_rev)
+    if count == 0:
+        # a record shorter than the window is one window of its whole revolutions (the
+        # baseline judges it with limits of that length, epicycle.rules.window_classes)
+        if ang.n_revs < MIN_RECORD_REVS:
+            raise SignalError(
+                f"{ang.channel or 'signal'}: {ang.n_revs} whole carrier revolutions, fewer than "
+                f"the {MIN_RECORD_REVS} a diagnosis needs"
+            )
+        return [slice_revs(ang, start, ang.n_revs)]
     return [slice_revs(ang, start + k * window_revs, window_revs) for k in range(count)]
 
 

@@ -21,6 +21,10 @@ from epicycle.pipeline.tsa import mesh_per_carrier_rev
 
 #: Fewest carrier revolutions of a default window (enough averages when the planets hunt fast).
 MIN_WINDOW_REVS = 16
+#: Fewest whole carrier revolutions a record (one window) may have: below four averages the
+#: carrier TSA suppresses non-synchronous noise by less than 6 dB and the planet-pass windows
+#: of a separated average hold fewer than four passes per planet.
+MIN_RECORD_REVS = 4
 
 
 def planet_hunting_revs(stage: PlanetaryStage) -> int:

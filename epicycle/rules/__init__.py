@@ -17,9 +17,9 @@ from epicycle.rules.baseline import (
     Baseline,
     build_baseline,
     commission,
-    commission_recordings,
     load_baseline,
 )
+from epicycle.rules.commissioning import commission_recordings
 from epicycle.rules.diagnosis import Diagnosis, Finding, diagnose
 from epicycle.rules.ruleset import RuleSet, load_rules
 

@@ -77,10 +77,10 @@ from epicycle.rules.thresholds import (
 
 log = logging.getLogger(__name__)
 
-SCHEMA_VERSION = 2
-#: Versions this module reads: version 1 lacks ``n_eff`` and ``provenance.defect_model`` (both
-#: optional), so it loads unchanged.
-READABLE_VERSIONS = (1, 2)
+SCHEMA_VERSION = 3
+#: Versions this module reads: version 1 lacks ``n_eff`` and ``provenance.defect_model``,
+#: version 2 the limits of shorter windows (``windows``); all optional, so they load unchanged.
+READABLE_VERSIONS = (1, 2, 3)
 #: Windows a bin needs before it gets its own model (else the pooled bin ``all`` is used).
 MIN_BIN_SAMPLES = 30
 #: Distinct runs/recordings a bin needs (when the table says which window came from which).
@@ -275,6 +275,19 @@ class Provenance(_Doc):
     notes: dict[str, Any] = Field(default_factory=dict)
 
 
+class WindowDoc(_Doc):
+    """Limits for windows of another length (carrier revolutions) than the baseline's own.
+
+    A record shorter than one window is judged as one window of fewer revolutions; its
+    indicators scatter differently (fewer averages), so it needs limits fitted on healthy
+    windows of that length (:mod:`epicycle.rules.window_classes`).
+    """
+
+    indicators: dict[str, IndicatorDoc]
+    health: dict[str, HealthDoc] = Field(default_factory=dict)
+    n_windows: int = Field(default=0, ge=0)
+
+
 class Baseline(_Doc):
     """A healthy baseline (JSON document, see the module docstring)."""
 
@@ -289,7 +302,49 @@ class Baseline(_Doc):
     classifier: dict[str, Any] | None = None
     normaliser: Normaliser | None = None
     calibration: dict[str, dict[str, float]] = Field(default_factory=dict)
+    windows: dict[str, WindowDoc] = Field(default_factory=dict)
     provenance: Provenance
+
+    @property
+    def window_revs(self) -> int | None:
+        """Window length of the main limits, carrier revolutions (None: time windows or the
+        whole record)."""
+        w = self.extractor.get("window_revs")
+        return int(w) if w is not None else None
+
+    def window_classes(self) -> tuple[int, ...]:
+        """Window lengths (carrier revolutions) this baseline has limits for, ascending."""
+        main = () if self.window_revs is None else (self.window_revs,)
+        return tuple(sorted({*(int(k) for k in self.windows), *main}))
+
+    def for_window(self, revs: int) -> Baseline:
+        """The baseline whose limits refer to windows of ``revs`` carrier revolutions.
+
+        Raises
+        ------
+        ConfigError
+            When the baseline holds no limits for that length.
+        """
+        if revs == self.window_revs:
+            return self
+        doc = self.windows.get(str(revs))
+        if doc is None:
+            raise ConfigError(
+                "windows",
+                f"the baseline has no limits for windows of {revs} carrier revolutions "
+                f"(it has {list(self.window_classes())})",
+            )
+        return self.model_copy(
+            update={
+                "indicators": doc.indicators,
+                "health": doc.health,
+                "windows": {},
+                "extractor": {**self.extractor, "window_revs": revs},
+                "detection": {},
+                "calibration": {},
+                "normaliser": None,
+            }
+        )
 
     def prepare(self, table: pd.DataFrame) -> pd.DataFrame:
         """The table in the units the limits refer to (operating-point normalised, if fitted).
@@ -317,12 +372,13 @@ class Baseline(_Doc):
         """A rules level: a number, or ``alert``/``alarm``/``pfa:<p>`` of the baseline."""
         if not isinstance(ref, str):
             return float(ref)
-        pfa = self._pfa_of(ref)
+        pfa = self.pfa_of(ref)
         if indicator.startswith("hi:"):
             return self.health_limit(indicator[3:], pfa)
         return self.tail(indicator, bin_key).threshold(pfa)
 
-    def _pfa_of(self, ref: str) -> float:
+    def pfa_of(self, ref: str) -> float:
+        """Designed false-alarm probability of a level reference (``alert``, ``pfa:<p>``)."""
         if ref == "alert":
             return self.pfa_alert
         if ref == "alarm":
@@ -791,22 +847,39 @@ def baseline_from_dict(data: Mapping[str, Any], source: str = "") -> Baseline:
 
 
 def _check_consistency(base: Baseline, where: str) -> None:
-    for name, doc in base.indicators.items():
+    _check_limits(base.indicators, base.health, where, "")
+    for revs, doc in base.windows.items():
+        if not revs.isdigit() or int(revs) < 1:
+            raise ConfigError(f"windows.{revs}", f"{where}a window length is a positive integer")
+        _check_limits(doc.indicators, doc.health, where, f"windows.{revs}.")
+
+
+def _check_limits(
+    indicators: Mapping[str, IndicatorDoc],
+    health: Mapping[str, HealthDoc],
+    where: str,
+    prefix: str,
+) -> None:
+    for name, doc in indicators.items():
         if ALL not in doc.bins:
-            raise ConfigError(f"indicators.{name}.bins", f"{where}the pooled bin 'all' is missing")
-    for key, h in base.health.items():
+            raise ConfigError(
+                f"{prefix}indicators.{name}.bins", f"{where}the pooled bin 'all' is missing"
+            )
+    for key, h in health.items():
         p = len(h.indicators)
         corr = np.array(h.correlation, dtype=float)
         if corr.shape != (p, p):
             raise ConfigError(
-                f"health.{key}.correlation",
+                f"{prefix}health.{key}.correlation",
                 f"{where}expected a {p}×{p} matrix, got shape {corr.shape}",
             )
-        missing = [n for n in h.indicators if n not in base.indicators]
+        missing = [n for n in h.indicators if n not in indicators]
         if missing:
-            raise ConfigError(f"health.{key}.indicators", f"{where}unknown indicators {missing}")
+            raise ConfigError(
+                f"{prefix}health.{key}.indicators", f"{where}unknown indicators {missing}"
+            )
         if np.any(np.linalg.eigvalsh(0.5 * (corr + corr.T)) <= 0):
-            raise ConfigError(f"health.{key}.correlation", f"{where}not positive definite")
+            raise ConfigError(f"{prefix}health.{key}.correlation", f"{where}not positive definite")
 
 
 def load_baseline(path: str | Path) -> Baseline:
@@ -821,49 +894,3 @@ def load_baseline(path: str | Path) -> Baseline:
     if not isinstance(data, dict):
         raise ConfigError("", f"{p}: a baseline is a JSON object")
     return baseline_from_dict(data, source=str(p))
-
-
-def commission_recordings(
-    recordings: Sequence[Any],
-    cfg: Any,
-    *,
-    prior: Baseline | None = None,
-    rules: RuleSet | None = None,
-    prior_strength: float = 30.0,
-    settings: Any = None,
-) -> Baseline:
-    """Commission a baseline from a machine's healthy recordings (``Recording`` objects).
-
-    Generic mode (no ``[gearbox]``, or no prior): the kinematics-free descriptors of
-    :mod:`epicycle.rules.generic_features`, reference spectra learnt from the recordings and
-    stored in the baseline's ``extractor``. With an LPM prior: the prior's extractor (the
-    pipeline's indicators), updated by :func:`commission`.
-    """
-    sources = tuple(str(getattr(r, "source", "")) for r in recordings)
-    if prior is None or cfg.generic:
-        from epicycle.rules.generic_features import GenericSettings, commissioning_table
-
-        st = settings or GenericSettings()
-        table, ref = commissioning_table(recordings, cfg, st)
-        extractor = {"kind": "generic", "settings": st.to_dict(), "reference_spectra": ref}
-        return commission(
-            table,
-            rules=rules,
-            recordings=sources,
-            config_hash=cfg.config_hash(),
-            extractor=extractor,
-            pfa_alert=rules.pfa_alert if rules else 1e-2,
-            pfa_alarm=rules.pfa_alarm if rules else 1e-3,
-        )
-    from epicycle.rules.diagnosis import extract_indicators
-
-    tables = [
-        extract_indicators(r, cfg, prior).assign(recording=i) for i, r in enumerate(recordings)
-    ]
-    return commission(
-        pd.concat(tables, ignore_index=True),
-        prior=prior,
-        rules=rules,
-        prior_strength=prior_strength,
-        recordings=sources,
-    )

@@ -2,12 +2,19 @@
 
 ``diagnose(rec, cfg, baseline=None, rules=None)`` returns a :class:`Diagnosis` whose
 ``to_json_dict()`` is ARCHITECTURE's Diagnosis JSON. Each rule group (component instance) is
-judged on its characteristic function — the fused health indicator, or each indicator — by the
-hysteresis / k-of-n machine of :mod:`epicycle.rules.decide` (the ObsPy trigger model),
+judged on its characteristic function — the fused health indicator, or each indicator —
 windows outside the rule's gates or needing a failed sensor are not judged, and the level a
-recording reached is its finding's severity. Sensor problems are findings of component
-``"sensor"`` (indicator ``"sensor:<check>:<channel>"``): they block machine alarms and never
-count as gear faults or raise the verdict.
+recording reached is its finding's severity. The batch decision is about the record
+(``decision="record"``): a level is raised when the largest of the n judged windows exceeds
+the level's limit at the per-window PFA 1 − (1 − pfa)^(1/n) (Šidák 1967), so that a record of
+one window or of many has the designed false-alarm probability per record; k-of-n
+persistence, which a record of one or two windows can never meet, is the streaming form
+(``decision="persistence"``: the hysteresis / k-of-n machine of :mod:`epicycle.rules.decide`,
+the ObsPy trigger model). A record shorter than the baseline's window is one window, judged
+with the baseline's limits of that window length (:mod:`epicycle.rules.window_classes`).
+Sensor problems are findings of component ``"sensor"`` (indicator
+``"sensor:<check>:<channel>"``): they block machine alarms and never count as gear faults or
+raise the verdict.
 """
 
 from __future__ import annotations
@@ -25,13 +32,14 @@ from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
-from epicycle.errors import ConfigError, EpicycleError
+from epicycle.errors import ConfigError, EpicycleError, SignalError
 from epicycle.rules import decide
 from epicycle.rules.baseline import ALL, Baseline, _column
 from epicycle.rules.fusion import max_score, sidak_limit
 from epicycle.rules.identify import Evidence, identify
 from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
 from epicycle.rules.sensor_health import SensorFinding, blocked_sensors, check_recording
+from epicycle.rules.window_classes import class_for_record
 
 log = logging.getLogger(__name__)
 
@@ -134,6 +142,53 @@ def extract_indicators(
     return table
 
 
+def record_table(
+    rec: Recording, cfg: GearboxConfig, baseline: Baseline | None
+) -> tuple[pd.DataFrame, Baseline | None]:
+    """The record's indicator table and the baseline whose limits refer to its windows.
+
+    A record shorter than the baseline's window comes back as one window of all its whole
+    carrier revolutions; it is then cut to the longest window class of the baseline it holds
+    and judged with that class's limits (:mod:`epicycle.rules.window_classes`).
+
+    Raises
+    ------
+    SignalError
+        When the record is shorter than the baseline's shortest window class.
+    """
+    table = extract_indicators(rec, cfg, baseline)
+    main = baseline.window_revs if baseline is not None else None
+    if main is None or "n_carrier_revs" not in table or not len(table):
+        return table, baseline
+    revs = pd.to_numeric(table["n_carrier_revs"], errors="coerce").to_numpy(dtype=float)
+    if np.any(revs == main):
+        # a record with gaps: full windows of its long stretches, short ones left out
+        return table.loc[revs == main].reset_index(drop=True), baseline
+    held = int(np.nanmax(revs))
+    assert baseline is not None  # main is not None
+    revs_class = class_for_record(baseline, held)
+    if revs_class is None:
+        raise SignalError(
+            f"{rec.source or 'recording'}: {held} whole carrier revolutions, shorter than the "
+            f"baseline's shortest window ({min(baseline.window_classes())} revolutions; "
+            f"limits for {list(baseline.window_classes())})"
+        )
+    short = baseline.for_window(revs_class)
+    log.info(
+        "%s: %d carrier revolutions, shorter than the %d-revolution window: judged as one "
+        "window of %d",
+        rec.source or "recording",
+        held,
+        main,
+        revs_class,
+    )
+    if revs_class != held:
+        table = extract_indicators(rec, cfg, short)
+        n = pd.to_numeric(table["n_carrier_revs"], errors="coerce").to_numpy(dtype=float)
+        table = table.loc[n == revs_class].reset_index(drop=True)
+    return table, short
+
+
 # --------------------------------------------------------------------------- judging
 
 
@@ -159,10 +214,16 @@ def evidence_margin(
     the Šidák alert limit of that many columns (:mod:`epicycle.rules.fusion`); NaN when the
     rule names no evidence. The median, not the max: a fault is present in every window.
     """
-    names = [
-        c for c in group.columns if group.rule.is_evidence(c) and base and c in base.indicators
-    ]
-    if base is None or not names or not judged.any():
+    if base is None or not judged.any():
+        return math.nan
+    names = [c for c in group.columns if group.rule.is_evidence(c) and c in base.indicators]
+    if not names:
+        names = [
+            c
+            for c in group.columns
+            if group.rule.is_evidence(c, fallback=True) and c in base.indicators
+        ]
+    if not names:
         return math.nan
     z = max_score(base.exceedance_z(table.loc[judged], names))
     if not np.isfinite(z).any():
@@ -170,14 +231,32 @@ def evidence_margin(
     return float(np.nanmedian(z)) - sidak_limit(len(names), base.pfa_alert)
 
 
-def _levels(base: Baseline | None, rule: Rule, name: str, bin_key: str) -> decide.Levels:
+def per_window_pfa(pfa: float, windows: int) -> float:
+    """Šidák per-window PFA giving ``pfa`` for the largest of ``windows`` windows."""
+    return pfa if windows <= 1 else float(-math.expm1(math.log1p(-pfa) / windows))
+
+
+def _level_value(base: Baseline, name: str, ref: float | str, bin_key: str, windows: int) -> float:
+    if not isinstance(ref, str):
+        return float(ref)
+    pfa = per_window_pfa(base.pfa_of(ref), windows)
+    if name.startswith("hi:"):
+        return base.health_limit(name[3:], pfa)
+    return base.tail(name, bin_key).threshold(pfa)
+
+
+def _levels(
+    base: Baseline | None, rule: Rule, name: str, bin_key: str, windows: int = 1
+) -> decide.Levels:
+    """On/off levels of one series; baseline references at the Šidák per-window PFA of a
+    record of ``windows`` judged windows (1: the per-window design)."""
     refs = (rule.alert, rule.alert_off, rule.alarm, rule.alarm_off)
     if base is None:
         if any(isinstance(r, str) for r in refs):
             raise ConfigError(f"rules.{rule.name}", "levels refer to a baseline but none is given")
         vals = [float(r) for r in refs]
     else:
-        vals = [base.level(name, r, bin_key) for r in refs]
+        vals = [_level_value(base, name, r, bin_key, windows) for r in refs]
     a_on, a_off, m_on, m_off = vals
     return decide.Levels(a_on, min(a_off, a_on), max(m_on, a_on), min(m_off, max(m_on, a_on)))
 
@@ -208,28 +287,53 @@ def _score(base: Baseline | None, name: str, value: float, bin_key: str) -> floa
     return float(min(-math.log10(max(pfa, 1e-300)), 300.0))
 
 
+def _record_level(
+    values: NDArray[np.float64], levels: Sequence[decide.Levels], judged: NDArray[np.bool_]
+) -> int:
+    """Highest level whose (Šidák-adjusted) on level a judged window reaches."""
+    idx = [int(i) for i in np.flatnonzero(judged)]
+    for target in (decide.ALARM, decide.ALERT):
+        if any(values[i] >= levels[i].on(target) for i in idx):
+            return target
+    return decide.HEALTHY
+
+
 def judge_group(
-    table: pd.DataFrame, base: Baseline | None, group: Group, bad_sensors: Sequence[str] = ()
+    table: pd.DataFrame,
+    base: Baseline | None,
+    group: Group,
+    bad_sensors: Sequence[str] = (),
+    decision: str = "record",
 ) -> GroupResult | None:
-    """Run the decision machine of one group; the strongest series' outcome (None: unjudged)."""
+    """Judge one group; the strongest series' outcome (None: unjudged).
+
+    ``decision``: ``"record"`` (the batch: Šidák over the judged windows, module docstring)
+    or ``"persistence"`` (the streaming machine of :mod:`epicycle.rules.decide`).
+    """
+    if decision not in ("record", "persistence"):
+        raise ValueError(f"decision must be 'record' or 'persistence', got {decision!r}")
     rule = group.rule
     gates = decide.gate_mask(table, rule.gates, bad_sensors)
     best: GroupResult | None = None
     for name, values, bins in _series(table, base, group):
-        per_bin = {str(b): _levels(base, rule, name, str(b)) for b in np.unique(bins)}
-        levels = [per_bin[str(b)] for b in bins]
-        reported, state = decide.run(
-            values,
-            levels,
-            k=rule.persistence.k,
-            n=rule.persistence.n,
-            gates=gates,
-            latch=rule.latch,
-        )
         judged = gates & np.isfinite(values)
         if not judged.any():
             continue
-        level = int(reported.max()) if rule.latch else state.reported
+        n = int(judged.sum()) if decision == "record" else 1
+        per_bin = {str(b): _levels(base, rule, name, str(b), n) for b in np.unique(bins)}
+        levels = [per_bin[str(b)] for b in bins]
+        if decision == "record":
+            level = _record_level(values, levels, judged)
+        else:
+            reported, state = decide.run(
+                values,
+                levels,
+                k=rule.persistence.k,
+                n=rule.persistence.n,
+                gates=gates,
+                latch=rule.latch,
+            )
+            level = int(reported.max()) if rule.latch else state.reported
         level = min(level, _SEVERITY[rule.severity])
         i = int(np.flatnonzero(judged)[np.argmax(values[judged])])
         lv = levels[i]
@@ -253,11 +357,12 @@ def judge_table(
     base: Baseline | None,
     rules: RuleSet,
     bad_sensors: Sequence[str] = (),
+    decision: str = "record",
 ) -> list[GroupResult]:
-    """Judge every rule group present in an indicator table."""
+    """Judge every rule group present in an indicator table (``decision``: :func:`judge_group`)."""
     out = []
     for group in rules.groups(table.columns).values():
-        res = judge_group(table, base, group, bad_sensors)
+        res = judge_group(table, base, group, bad_sensors, decision)
         if res is not None:
             out.append(res)
     return out
@@ -354,6 +459,7 @@ def diagnose(
     rules: RuleSet | None = None,
     *,
     table: pd.DataFrame | None = None,
+    decision: str = "record",
 ) -> Diagnosis:
     """Diagnose one recording (see the module docstring).
 
@@ -369,6 +475,9 @@ def diagnose(
         Default: the shipped ``configs/rules_default.toml``.
     table : DataFrame, optional
         Precomputed indicator table (skips extraction).
+    decision : str
+        ``"record"`` (default: one decision about the record at the designed PFA per record)
+        or ``"persistence"`` (k-of-n over windows, the daemon's rule).
     """
     if cfg.generic and baseline is None:
         raise ConfigError(
@@ -379,8 +488,9 @@ def diagnose(
     rules = rules or load_rules()
     sensor = check_recording(rec, cfg)
     bad = blocked_sensors(sensor)
-    table = extract_indicators(rec, cfg, baseline) if table is None else table
-    results = judge_table(table, baseline, rules, bad)
+    if table is None:
+        table, baseline = record_table(rec, cfg, baseline)
+    results = judge_table(table, baseline, rules, bad, decision)
     findings, evidence = findings_of(results, cfg)
     identified = identify(evidence)
     # the identified component's finding first: readers (and the demo table) take the head

@@ -53,6 +53,7 @@ from epicycle.rules.baseline import (
 from epicycle.rules.identify import label_of, train_classifier
 from epicycle.rules.ruleset import RuleSet, load_rules
 from epicycle.rules.thresholds import runs_for_pfa
+from epicycle.rules.window_classes import fit_window_docs, short_window_revs
 
 log = logging.getLogger(__name__)
 
@@ -449,15 +450,20 @@ def run_cases(
     extract: Extractor | None = None,
     window_revs: int | None = 4,
     defect_model: DefectModel | None = None,
+    short_windows: Sequence[int] = (),
 ) -> pd.DataFrame:
     """Indicator rows of every case, with ``case``, ``seed``, ``fault``, ``severity`` and the
     true ``component_true`` / ``planet_true`` columns.
 
     ``extract`` defaults to the pipeline's ``indicators(rec, cfg, window_revs=window_revs)``;
     ``defect_model`` (default: ``simulate()``'s own drops) gives the faulty cases' defects.
+    With ``short_windows`` the same recordings are also cut into windows of those lengths
+    (carrier revolutions, the pipeline's extractor); their tables are in
+    ``attrs["short_tables"]`` (length → DataFrame), see :mod:`epicycle.rules.window_classes`.
     """
     ext = extract or _default_extractor(window_revs)
     tables = []
+    shorts: dict[int, list[pd.DataFrame]] = {int(w): [] for w in short_windows}
     skipped = 0
     for case in cases:
         length = case_duration_s(cfg, case, duration_s, window_revs)
@@ -473,20 +479,29 @@ def run_cases(
             log.warning("case %d (%s, %s) skipped: %s", case.index, case.regime, case.fault, err)
             skipped += 1
             continue
-        table = raw.assign(
-            case=case.index,
-            seed=case.seed,
-            fault=case.fault,
-            severity=case.severity,
-            component_true=comp,
-            planet_true=planet if planet is not None else -1,
-        )
-        tables.append(table)
-        log.debug("case %d (%s, %s) → %d windows", case.index, case.regime, case.fault, len(table))
+        labels: dict[str, Any] = {
+            "case": case.index,
+            "seed": case.seed,
+            "fault": case.fault,
+            "severity": case.severity,
+            "component_true": comp,
+            "planet_true": planet if planet is not None else -1,
+        }
+        tables.append(raw.assign(**labels))
+        for revs, parts in shorts.items():
+            try:
+                parts.append(_default_extractor(revs)(rec, cfg).assign(**labels))
+            except SignalError as err:
+                log.warning("case %d: no %d-revolution window: %s", case.index, revs, err)
+        log.debug("case %d (%s, %s) → %d windows", case.index, case.regime, case.fault, len(raw))
     if not tables:
         raise SignalError(f"no case of {len(cases)} gave indicator windows")
     out = pd.concat(tables, ignore_index=True)
     out.attrs["skipped_cases"] = skipped
+    if shorts:
+        out.attrs["short_tables"] = {
+            revs: pd.concat(parts, ignore_index=True) for revs, parts in shorts.items() if parts
+        }
     return out
 
 
@@ -526,6 +541,8 @@ class MonteCarloSettings:
     ``window_revs`` is the indicator window in carrier revolutions; ``None`` takes whole planet
     hunting periods (:func:`epicycle.pipeline.windows.default_window_revs`). ``duration_s`` is
     lengthened per case, up to 8×, to hold three windows (:func:`case_duration_s`).
+    ``short_windows`` adds limits for records shorter than one window (the window classes of
+    :mod:`epicycle.rules.window_classes`, fitted on the same healthy runs).
     """
 
     runs: int = 80
@@ -536,6 +553,7 @@ class MonteCarloSettings:
     duration_s: float = 8.0
     fs_hz: float = 20480.0
     window_revs: int | None = None
+    short_windows: bool = True
     normalise: bool = False
     pfa_alert: float = 1e-2
     pfa_alarm: float = 1e-3
@@ -571,7 +589,9 @@ def monte_carlo_baseline(
         window_revs=st.window_revs,
         defect_model=defects,
     )
-    healthy = run(plan_cases(cfg, st.runs, seed=st.seed))
+    classes = short_window_revs(st.window_for(cfg)) if st.short_windows and extract is None else ()
+    healthy = run(plan_cases(cfg, st.runs, seed=st.seed), short_windows=classes)
+    short_tables = healthy.attrs.pop("short_tables", {})
     faulty = run(
         plan_cases(
             cfg, st.faulty_runs, seed=st.seed + 1, faults=st.faults, severities=st.severities
@@ -609,9 +629,10 @@ def monte_carlo_baseline(
         provenance=prov,
         extractor=extractor,
     )
+    windows = fit_window_docs(short_tables, base, rules=rules)
     both = pd.concat([healthy, faulty], ignore_index=True)
     clf = train_classifier(both, truth_labels(both), list(base.indicators))
-    return base.model_copy(update={"classifier": clf.to_dict()})
+    return base.model_copy(update={"classifier": clf.to_dict(), "windows": windows})
 
 
 def load_range(cfg: GearboxConfig) -> tuple[float, float]:

@@ -135,6 +135,7 @@ class Rule(_Model):
     enabled: bool = True
     fusion: Fusion = "t2"
     evidence: tuple[str, ...] = ()
+    evidence_fallback: tuple[str, ...] = ()
 
     @field_validator("alert", "alarm", "alert_off", "alarm_off")
     @classmethod
@@ -143,9 +144,12 @@ class Rule(_Model):
             raise ValueError(f"{v!r} is neither a number nor 'alert', 'alarm' or 'pfa:<p>'")
         return v
 
-    def is_evidence(self, column: str) -> bool:
-        """True when ``column`` is fault-specific evidence of this rule (identification)."""
-        return any(fnmatch.fnmatchcase(column, p) for p in self.evidence)
+    def is_evidence(self, column: str, fallback: bool = False) -> bool:
+        """True when ``column`` is fault-specific evidence of this rule (identification);
+        with ``fallback``, evidence used when none of ``evidence`` is available (e.g. windows
+        shorter than the planet hunting period have no local-path evidence)."""
+        patterns = self.evidence_fallback if fallback else self.evidence
+        return any(fnmatch.fnmatchcase(column, p) for p in patterns)
 
     def matches(self, column: str) -> bool:
         """True when ``column`` feeds this rule (patterns, else the naming rule)."""

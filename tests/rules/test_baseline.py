@@ -13,6 +13,7 @@ from scipy import stats
 
 from epicycle.errors import ConfigError
 from epicycle.rules.baseline import (
+    SCHEMA_VERSION,
     Baseline,
     Bins,
     baseline_from_dict,
@@ -343,7 +344,7 @@ def test_version_1_documents_still_load(base: Baseline) -> None:
         for b in ind["bins"].values():
             b["tail"].pop("n_eff", None)
     old = baseline_from_dict(doc)
-    assert old.schema_version == 2  # held as the current version, a superset of version 1
+    assert old.schema_version == SCHEMA_VERSION  # held as the current version, a superset of 1
     fresh = _table(np.random.default_rng(13), 20)
     np.testing.assert_array_equal(
         old.health_indicator(fresh, "sun"), base.health_indicator(fresh, "sun")

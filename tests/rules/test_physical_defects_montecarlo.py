@@ -191,7 +191,7 @@ def test_baseline_records_the_defect_model(physical: Any) -> None:
     assert crack.load_nm == pytest.approx(600.0)  # mid [operating] load range
     again = baseline_from_dict(physical.to_json_dict())
     assert again.provenance.defect_model == doc
-    assert again.schema_version == 2
+    assert again.schema_version == 3
 
 
 def test_physical_sun_crack_pd_is_below_the_default_drops(

@@ -15,7 +15,8 @@ import pytest
 
 from epicycle.config import GearboxConfig, load_config
 from epicycle.core import Channel, Recording
-from epicycle.rules.baseline import baseline_from_dict, commission_recordings
+from epicycle.rules import commission_recordings
+from epicycle.rules.baseline import baseline_from_dict
 from epicycle.rules.diagnosis import diagnose
 from epicycle.rules.ruleset import load_rules
 

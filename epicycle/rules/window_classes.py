@@ -1,0 +1,160 @@
+"""Limits for records shorter than one window: window classes of fewer carrier revolutions.
+
+A record that holds fewer carrier revolutions than the baseline's window (a 10 s record at
+590 rpm holds 19 revolutions of the bench's carrier, the default window 24) is analysed as one
+window. Its indicators do not scatter like those of the full windows: the TSA of n revolutions
+suppresses non-synchronous noise by √n (Braun 1975), so the healthy spread of every average's
+statistics, and of the fault lines over their floor, depends on n. No scaling law covers every
+indicator (kurtosis, crest factor and line-over-floor levels respond differently), so a
+baseline carries limits fitted on healthy windows of a geometric ladder of shorter lengths,
+W/√2, W/2, … down to :data:`~epicycle.pipeline.windows.MIN_RECORD_REVS` (the *window
+classes*), from the same healthy runs as the main limits. A short record is cut to the longest
+class it holds (at most 29 % of it is left out) and judged with that class's limits.
+
+Evidence that needs a whole planet hunting period (``planet<k>_local_db``) is NaN in windows
+shorter than one, so a class below the hunting period has no limits for it; the rules then
+judge and name with the other evidence (``evidence_fallback`` of the rule).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import pandas as pd
+
+from epicycle.pipeline.windows import MIN_RECORD_REVS
+from epicycle.rules.baseline import Baseline, WindowDoc, build_baseline, commission
+from epicycle.rules.ruleset import RuleSet
+
+#: Ratio of successive window classes (each class holds 1/√2 of the next one's revolutions).
+CLASS_RATIO = math.sqrt(2.0)
+
+
+def short_window_revs(window_revs: int, min_revs: int = MIN_RECORD_REVS) -> tuple[int, ...]:
+    """Window classes below ``window_revs``: W/√2^k rounded, down to ``min_revs``, descending.
+
+    Parameters
+    ----------
+    window_revs : int
+        The main window, carrier revolutions.
+    min_revs : int
+        The shortest class (the shortest record a diagnosis accepts).
+
+    Returns
+    -------
+    tuple of int
+        Distinct lengths < ``window_revs``, longest first; ``min_revs`` is always the last.
+    """
+    out: list[int] = []
+    k = 1
+    while True:
+        revs = round(window_revs / CLASS_RATIO**k)
+        if revs <= min_revs:
+            break
+        if revs < window_revs and revs not in out:
+            out.append(revs)
+        k += 1
+    if window_revs > min_revs:
+        out.append(min_revs)
+    return tuple(out)
+
+
+def class_for_record(base: Baseline, n_revs: int) -> int | None:
+    """The longest window length ≤ ``n_revs`` the baseline has limits for (None: none)."""
+    fitting = [w for w in base.window_classes() if w <= n_revs]
+    return max(fitting) if fitting else None
+
+
+def rows_of_length(table: pd.DataFrame, revs: int) -> pd.DataFrame:
+    """Rows of ``table`` whose window has ``revs`` carrier revolutions (a record shorter
+    than the window gives one row of fewer revolutions, which belongs to another class)."""
+    if "n_carrier_revs" not in table:
+        return table
+    n = pd.to_numeric(table["n_carrier_revs"], errors="coerce")
+    return table.loc[(n == revs).to_numpy()].reset_index(drop=True)
+
+
+def fit_window_docs(
+    tables: Mapping[int, pd.DataFrame],
+    base: Baseline,
+    *,
+    rules: RuleSet | None = None,
+    tail_kind: str = "auto",
+) -> dict[str, WindowDoc]:
+    """Limits of each window class from healthy tables of that window length.
+
+    Parameters
+    ----------
+    tables : mapping int → DataFrame
+        Window length (carrier revolutions) → healthy indicator rows of windows of that
+        length (with ``case`` or ``recording`` columns, so tails count runs).
+    base : Baseline
+        The main baseline: its bins and designed PFAs are kept.
+    rules : RuleSet, optional
+        Which indicators feed which HI.
+    tail_kind : str
+        Tail model (:func:`~epicycle.rules.thresholds.fit_tail`).
+    """
+    out: dict[str, WindowDoc] = {}
+    for revs, table in sorted(tables.items()):
+        rows = rows_of_length(table, revs)
+        if len(rows) < 3:
+            continue
+        fitted = build_baseline(
+            rows,
+            pfa_alert=base.pfa_alert,
+            pfa_alarm=base.pfa_alarm,
+            bins=base.bins,
+            rules=rules,
+            tail_kind=tail_kind,
+            provenance=base.provenance,
+        )
+        out[str(revs)] = WindowDoc(
+            indicators=fitted.indicators, health=fitted.health, n_windows=len(rows)
+        )
+    return out
+
+
+def commission_window_docs(
+    tables: Mapping[int, pd.DataFrame],
+    prior: Baseline,
+    *,
+    prior_strength: float,
+    rules: RuleSet | None = None,
+) -> dict[str, WindowDoc]:
+    """Window classes of a commissioned baseline: each prior class updated with the machine's
+    healthy windows of that length (:func:`~epicycle.rules.baseline.commission`); a class
+    without machine windows keeps the prior's limits."""
+    out: dict[str, WindowDoc] = {}
+    for key, doc in prior.windows.items():
+        revs = int(key)
+        rows = rows_of_length(tables.get(revs, pd.DataFrame()), revs)
+        if len(rows) < 2:
+            out[key] = doc
+            continue
+        updated = commission(
+            rows, prior=prior.for_window(revs), prior_strength=prior_strength, rules=rules
+        )
+        out[key] = WindowDoc(
+            indicators=updated.indicators,
+            health=updated.health,
+            n_windows=doc.n_windows + len(rows),
+        )
+    return out
+
+
+def data_window_docs(
+    tables: Mapping[int, pd.DataFrame], base: Baseline, *, rules: RuleSet | None = None
+) -> dict[str, WindowDoc]:
+    """Window classes of a data-only baseline (no prior): each class fitted like the main
+    limits of :func:`~epicycle.rules.baseline.commission` (recording-predictive residuals,
+    normal tails)."""
+    from epicycle.rules.baseline import recording_predictive
+
+    return fit_window_docs(
+        {revs: recording_predictive(rows_of_length(t, revs)) for revs, t in tables.items()},
+        base,
+        rules=rules,
+        tail_kind="normal",
+    )
