@@ -644,6 +644,8 @@ def indicators(
             part_rows, source, shaft = _part_rows(part, cfg, speed, ch, window_revs, state)
         except SignalError as err:
             if part is rec:
+                if rec.source and rec.source not in str(err):
+                    raise SignalError(f"{rec.source}: {err}") from err
                 raise
             log.warning("%s: segment %.2f–%.2f s skipped: %s", rec.source, *_span(part, ch), err)
             continue

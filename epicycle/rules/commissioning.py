@@ -101,12 +101,16 @@ def _tables(recordings: Sequence[Recording], cfg: GearboxConfig, revs: int) -> p
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
-def _main_table(recordings: Sequence[Recording], cfg: GearboxConfig, revs: int) -> pd.DataFrame:
+def _main_table(
+    recordings: Sequence[Recording], cfg: GearboxConfig, revs: int, least: int
+) -> pd.DataFrame:
+    """Windows of the main length; ``least`` of them at least (a prior needs one, limits
+    from the data alone three)."""
     table = _tables(recordings, cfg, revs)
-    if len(table) < 3:
+    if len(table) < least:
         raise SignalError(
-            f"commissioning needs at least 3 windows of {revs} carrier revolutions; the "
-            f"{len(recordings)} recordings hold {len(table)}"
+            f"commissioning needs at least {least} window(s) of {revs} carrier revolutions; "
+            f"the {len(recordings)} recordings hold {len(table)}"
         )
     return table
 
@@ -126,7 +130,7 @@ def _from_prior(
 
         revs = default_window_revs(cfg)
     base = commission(
-        _main_table(recordings, cfg, revs),
+        _main_table(recordings, cfg, revs, 1),
         prior=prior,
         prior_strength=nu0,
         rules=rules,
@@ -149,7 +153,7 @@ def _data_only(
 
     revs = window_revs or default_window_revs(cfg)
     base = commission(
-        _main_table(recordings, cfg, revs),
+        _main_table(recordings, cfg, revs, 3),
         rules=rules,
         recordings=sources,
         config_hash=cfg.config_hash(),

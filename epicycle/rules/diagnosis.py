@@ -6,9 +6,11 @@ judged on its characteristic function — the fused health indicator, or each in
 windows outside the rule's gates or needing a failed sensor are not judged, and the level a
 recording reached is its finding's severity. The batch decision is about the record
 (``decision="record"``): a level is raised when the largest of the n judged windows exceeds
-the level's limit at the per-window PFA 1 − (1 − pfa)^(1/n) (Šidák 1967), so that a record of
-one window or of many has the designed false-alarm probability per record; k-of-n
-persistence, which a record of one or two windows can never meet, is the streaming form
+the level's limit at the Šidák per-window PFA, or when k of them exceed the limit whose
+binomial tail is the designed PFA (:mod:`epicycle.rules.record_decision`), so that a record
+of one window or of many has the designed false-alarm probability per record; k-of-n
+persistence on per-window limits, which a record of one window can never meet, is the
+streaming form
 (``decision="persistence"``: the hysteresis / k-of-n machine of :mod:`epicycle.rules.decide`,
 the ObsPy trigger model). A record shorter than the baseline's window is one window, judged
 with the baseline's limits of that window length (:mod:`epicycle.rules.window_classes`).
@@ -19,10 +21,11 @@ raise the verdict.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +40,7 @@ from epicycle.rules import decide
 from epicycle.rules.baseline import ALL, Baseline, _column
 from epicycle.rules.fusion import max_score, sidak_limit
 from epicycle.rules.identify import Evidence, identify
+from epicycle.rules.record_decision import count_rank, count_test_pfa, max_test_pfa
 from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
 from epicycle.rules.sensor_health import SensorFinding, blocked_sensors, check_recording
 from epicycle.rules.window_classes import class_for_record
@@ -45,6 +49,8 @@ log = logging.getLogger(__name__)
 
 _FAULT_EVENT = {"sun": "sun", "planet": "planet", "ring": "ring"}
 _SEVERITY = {"alert": decide.ALERT, "alarm": decide.ALARM}
+#: Designed PFA → the per-window PFA a limit is set at.
+PfaScale = Callable[[float], float]
 
 
 @dataclass(frozen=True)
@@ -233,30 +239,36 @@ def evidence_margin(
 
 def per_window_pfa(pfa: float, windows: int) -> float:
     """Šidák per-window PFA giving ``pfa`` for the largest of ``windows`` windows."""
-    return pfa if windows <= 1 else float(-math.expm1(math.log1p(-pfa) / windows))
+    return max_test_pfa(pfa, windows, count_test=False)
 
 
-def _level_value(base: Baseline, name: str, ref: float | str, bin_key: str, windows: int) -> float:
+def _level_value(
+    base: Baseline, name: str, ref: float | str, bin_key: str, scale: PfaScale
+) -> float:
     if not isinstance(ref, str):
         return float(ref)
-    pfa = per_window_pfa(base.pfa_of(ref), windows)
+    pfa = scale(base.pfa_of(ref))
     if name.startswith("hi:"):
         return base.health_limit(name[3:], pfa)
     return base.tail(name, bin_key).threshold(pfa)
 
 
+def _per_window(pfa: float) -> float:
+    return pfa
+
+
 def _levels(
-    base: Baseline | None, rule: Rule, name: str, bin_key: str, windows: int = 1
+    base: Baseline | None, rule: Rule, name: str, bin_key: str, scale: PfaScale = _per_window
 ) -> decide.Levels:
-    """On/off levels of one series; baseline references at the Šidák per-window PFA of a
-    record of ``windows`` judged windows (1: the per-window design)."""
+    """On/off levels of one series; baseline references at the per-window PFA ``scale``
+    gives for the designed one (default: the per-window design itself)."""
     refs = (rule.alert, rule.alert_off, rule.alarm, rule.alarm_off)
     if base is None:
         if any(isinstance(r, str) for r in refs):
             raise ConfigError(f"rules.{rule.name}", "levels refer to a baseline but none is given")
         vals = [float(r) for r in refs]
     else:
-        vals = [_level_value(base, name, r, bin_key, windows) for r in refs]
+        vals = [_level_value(base, name, r, bin_key, scale) for r in refs]
     a_on, a_off, m_on, m_off = vals
     return decide.Levels(a_on, min(a_off, a_on), max(m_on, a_on), min(m_off, max(m_on, a_on)))
 
@@ -288,14 +300,22 @@ def _score(base: Baseline | None, name: str, value: float, bin_key: str) -> floa
 
 
 def _record_level(
-    values: NDArray[np.float64], levels: Sequence[decide.Levels], judged: NDArray[np.bool_]
-) -> int:
-    """Highest level whose (Šidák-adjusted) on level a judged window reaches."""
+    values: NDArray[np.float64],
+    max_levels: Sequence[decide.Levels],
+    count_levels: Sequence[decide.Levels] | None,
+    r: int,
+    judged: NDArray[np.bool_],
+) -> tuple[int, Sequence[decide.Levels]]:
+    """Highest level that the max test or the count test raises
+    (:mod:`epicycle.rules.record_decision`), and the levels of the test that raised it."""
     idx = [int(i) for i in np.flatnonzero(judged)]
     for target in (decide.ALARM, decide.ALERT):
-        if any(values[i] >= levels[i].on(target) for i in idx):
-            return target
-    return decide.HEALTHY
+        if any(values[i] >= max_levels[i].on(target) for i in idx):
+            return target, max_levels
+        hits = sum(values[i] >= count_levels[i].on(target) for i in idx) if count_levels else 0
+        if count_levels is not None and hits >= r:
+            return target, count_levels
+    return decide.HEALTHY, max_levels
 
 
 def judge_group(
@@ -319,12 +339,23 @@ def judge_group(
         judged = gates & np.isfinite(values)
         if not judged.any():
             continue
-        n = int(judged.sum()) if decision == "record" else 1
-        per_bin = {str(b): _levels(base, rule, name, str(b), n) for b in np.unique(bins)}
-        levels = [per_bin[str(b)] for b in bins]
+        n = int(judged.sum())
+        r = count_rank(rule.persistence.k, n)
+        keys = [str(b) for b in np.unique(bins)]
         if decision == "record":
-            level = _record_level(values, levels, judged)
+            by_max = functools.partial(max_test_pfa, windows=n, count_test=r > 0)
+            per_bin = {b: _levels(base, rule, name, b, by_max) for b in keys}
+            count_levels = None
+            if r:
+                by_count = functools.partial(count_test_pfa, windows=n, r=r)
+                per_count = {b: _levels(base, rule, name, b, by_count) for b in keys}
+                count_levels = [per_count[str(b)] for b in bins]
+            level, levels = _record_level(
+                values, [per_bin[str(b)] for b in bins], count_levels, r, judged
+            )
         else:
+            per_bin = {b: _levels(base, rule, name, b) for b in keys}
+            levels = [per_bin[str(b)] for b in bins]
             reported, state = decide.run(
                 values,
                 levels,
@@ -419,7 +450,11 @@ def contributions(
 ) -> list[tuple[str, float]]:
     """Indicators that carry a fused HI: median |z| per indicator, largest first."""
     doc = base.health[key]
-    z = np.nanmedian(np.abs(base.zscores(table, doc.indicators)), axis=0)
+    absz = np.abs(base.zscores(table, doc.indicators))
+    seen = np.isfinite(absz).any(axis=0)  # an indicator NaN in every window has no median
+    z = np.full(absz.shape[1], np.nan)
+    if seen.any():
+        z[seen] = np.nanmedian(absz[:, seen], axis=0)
     order = np.argsort(-np.nan_to_num(z))[:top]
     return [(doc.indicators[i], float(z[i])) for i in order]
 

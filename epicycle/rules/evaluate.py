@@ -4,7 +4,8 @@ Measures, on cases the baseline never saw (new seeds, new operating points):
 
 * window-level false-alarm rate of every fused HI at its alert/alarm limits, to compare with
   the designed PFA (binomial interval, Clopper & Pearson 1934);
-* case-level false alarms (a healthy case whose verdict is not healthy, after persistence);
+* case-level false alarms (a healthy case whose verdict is not healthy: the batch decision
+  about the record, or k-of-n persistence with ``decision="persistence"``);
 * probability of detection per true component (case level) and ROC-AUC of the component's HI
   over windows (Hanley & McNeil 1982);
 * the confusion matrix of the identified component (rule-based; and the learnt classifier when
@@ -166,8 +167,9 @@ def _outcome(
     rules: RuleSet,
     cfg: GearboxConfig,
     clf: LinearClassifier | None,
+    decision: str = "record",
 ) -> CaseOutcome:
-    results = judge_table(table, base, rules)
+    results = judge_table(table, base, rules, decision=decision)
     _, evidence = findings_of(results, cfg)
     verdict = max((r.level for r in results), default=0)
     comp, planet = identify(evidence)
@@ -218,13 +220,20 @@ def evaluate_tables(
     table: pd.DataFrame,
     cfg: GearboxConfig,
     rules: RuleSet | None = None,
+    decision: str = "record",
 ) -> EvaluationReport:
-    """Evaluate on a Monte-Carlo table (``case`` and truth columns, :func:`run_cases`)."""
+    """Evaluate on a Monte-Carlo table (``case`` and truth columns, :func:`run_cases`).
+
+    ``decision``: the case verdict of :func:`~epicycle.rules.diagnosis.judge_table`
+    (``record``: the batch decision; ``persistence``: the streaming k-of-n rule).
+    """
     rules = rules or load_rules()
     clf = LinearClassifier.from_dict(base.classifier) if base.classifier else None
     table = table.assign(_truth=truth_labels(table))
     outcomes = [
-        _outcome(g.drop(columns="_truth"), str(g["_truth"].iloc[0]), base, rules, cfg, clf)
+        _outcome(
+            g.drop(columns="_truth"), str(g["_truth"].iloc[0]), base, rules, cfg, clf, decision
+        )
         for _, g in table.groupby("case", sort=True)
     ]
     labels = tuple(sorted({o.truth for o in outcomes} | {o.identified for o in outcomes}))

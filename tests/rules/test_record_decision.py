@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording
@@ -15,6 +16,7 @@ from epicycle.errors import ConfigError
 from epicycle.pipeline.windows import MIN_RECORD_REVS
 from epicycle.rules.baseline import Baseline, WindowDoc, baseline_from_dict, build_baseline
 from epicycle.rules.diagnosis import diagnose, judge_group, per_window_pfa
+from epicycle.rules.record_decision import count_rank, count_test_pfa, max_test_pfa
 from epicycle.rules.ruleset import load_rules
 from epicycle.rules.thresholds import proportion
 from epicycle.rules.window_classes import class_for_record, fit_window_docs, short_window_revs
@@ -115,7 +117,33 @@ def test_record_limit_rises_with_the_number_of_windows(base: Baseline) -> None:
         thresholds.append(res.threshold)
     assert thresholds[0] == pytest.approx(base.health["sun"].limit(1e-2))
     assert thresholds[0] < thresholds[1] < thresholds[2]
-    assert thresholds[2] == pytest.approx(base.health["sun"].limit(per_window_pfa(1e-2, 16)))
+    # with the count test beside it, the max test has half the record's PFA
+    expected = base.health["sun"].limit(max_test_pfa(1e-2, 16, count_test=True))
+    assert thresholds[2] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize(("windows", "r"), [(2, 2), (5, 2), (12, 3)])
+def test_count_test_pfa_is_the_binomial_tail(windows: int, r: int) -> None:
+    q = count_test_pfa(1e-2, windows, r)
+    assert stats.binom.sf(r - 1, windows, q) == pytest.approx(0.5e-2, rel=1e-9)
+    assert q > max_test_pfa(1e-2, windows, count_test=True)
+    assert count_rank(2, 1) == 0
+    assert count_rank(2, windows) == 2
+
+
+def test_a_fault_in_every_window_is_raised_by_the_count_test(base: Baseline) -> None:
+    # each of 6 windows 3.2 σ above healthy: below the max test's alarm limit (Šidák at
+    # 0.05 %/6, 3.7 σ), above the count test's (2 of 6 at 0.05 %, 2.8 σ)
+    rng = np.random.default_rng(8)
+    table = _table(rng, 6)
+    tail = base.tail("sun_fault_db")
+    z = 3.2
+    table["sun_fault_db"] = tail.threshold(float(stats.norm.sf(z)))
+    group = load_rules().groups(table.columns)["sun"]
+    res = judge_group(table, base, group)
+    assert res is not None
+    assert res.level == 2
+    assert res.threshold < res.value < base.health["sun"].limit(max_test_pfa(1e-3, 6, True))
 
 
 def test_window_classes_round_trip_and_selection(base: Baseline) -> None:
