@@ -138,9 +138,19 @@ def test_gaps_split_the_recording(bench_config: GearboxConfig) -> None:
     assert (table["t_start_s"] > 4.5).any()
 
 
-def test_window_too_long_raises(bench_config: GearboxConfig) -> None:
-    with pytest.raises(SignalError):
-        indicators(synthetic_recording(duration_s=2.0), bench_config, window_revs=50)
+def test_record_shorter_than_the_window_is_one_window(bench_config: GearboxConfig) -> None:
+    rec = synthetic_recording(duration_s=2.0)
+    whole = indicators(rec, bench_config, window_revs=None)
+    short = indicators(rec, bench_config, window_revs=50)
+    assert len(short) == 1
+    assert short["n_carrier_revs"].iloc[0] == whole["n_carrier_revs"].iloc[0] < 50
+    assert short["sun_fault_db"].iloc[0] == pytest.approx(whole["sun_fault_db"].iloc[0])
+
+
+def test_record_of_too_few_revolutions_raises(bench_config: GearboxConfig) -> None:
+    rec = synthetic_recording(duration_s=0.7)  # about 3 carrier revolutions
+    with pytest.raises(SignalError, match="fewer than the 4"):
+        indicators(rec, bench_config, window_revs=24)
 
 
 def test_generic_mode_on_synthetic_noise() -> None:
