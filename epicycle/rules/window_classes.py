@@ -23,7 +23,6 @@ from collections.abc import Mapping
 
 import pandas as pd
 
-from epicycle.pipeline.windows import MIN_RECORD_REVS
 from epicycle.rules.baseline import Baseline, WindowDoc, build_baseline, commission
 from epicycle.rules.ruleset import RuleSet
 
@@ -31,21 +30,27 @@ from epicycle.rules.ruleset import RuleSet
 CLASS_RATIO = math.sqrt(2.0)
 
 
-def short_window_revs(window_revs: int, min_revs: int = MIN_RECORD_REVS) -> tuple[int, ...]:
+def short_window_revs(window_revs: int, min_revs: int | None = None) -> tuple[int, ...]:
     """Window classes below ``window_revs``: W/√2^k rounded, down to ``min_revs``, descending.
 
     Parameters
     ----------
     window_revs : int
         The main window, carrier revolutions.
-    min_revs : int
-        The shortest class (the shortest record a diagnosis accepts).
+    min_revs : int, optional
+        The shortest class (default: the shortest record a diagnosis accepts,
+        :data:`~epicycle.pipeline.windows.MIN_RECORD_REVS`).
 
     Returns
     -------
     tuple of int
         Distinct lengths < ``window_revs``, longest first; ``min_revs`` is always the last.
     """
+    if min_revs is None:
+        # imported here: the pipeline package is heavy and rules import light
+        from epicycle.pipeline.windows import MIN_RECORD_REVS
+
+        min_revs = MIN_RECORD_REVS
     out: list[int] = []
     k = 1
     while True:
