@@ -88,7 +88,7 @@ def _read_all(paths: list[str], cfg: GearboxConfig) -> list[Any]:
 
 
 def _lpm(args: argparse.Namespace, cfg: GearboxConfig, rules: Any) -> Any:
-    from epicycle.models.default_lpm import with_default_lpm
+    from epicycle.models.lpm.default_lpm import with_default_lpm
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     cfg, _ = with_default_lpm(cfg)

@@ -60,7 +60,7 @@ def commission_recordings(
         Generic mode only: the descriptors' windows.
     window_revs : int, optional
         Data-only planetary baselines: window length, carrier revolutions (default: whole
-        planet hunting periods, :func:`~epicycle.pipeline.windows.default_window_revs`).
+        planet hunting periods, :func:`~epicycle.pipeline.tsa.windows.default_window_revs`).
     prior_label : str, optional
         Where the prior came from, for the provenance (e.g. ``"lpm (default model)"``).
     """
@@ -89,7 +89,7 @@ def _notes(base: Baseline, **notes: Any) -> Baseline:
 
 def _tables(recordings: Sequence[Recording], cfg: GearboxConfig, revs: int) -> pd.DataFrame:
     """Planetary indicator rows of windows of exactly ``revs`` carrier revolutions."""
-    from epicycle.pipeline.indicators import indicators
+    from epicycle.pipeline import indicators
 
     parts = []
     for i, rec in enumerate(recordings):
@@ -126,7 +126,7 @@ def _from_prior(
 ) -> Baseline:
     revs = prior.window_revs
     if revs is None:
-        from epicycle.pipeline.windows import default_window_revs
+        from epicycle.pipeline.tsa.windows import default_window_revs
 
         revs = default_window_revs(cfg)
     base = commission(
@@ -149,7 +149,7 @@ def _data_only(
     window_revs: int | None,
     sources: tuple[str, ...],
 ) -> Baseline:
-    from epicycle.pipeline.windows import default_window_revs
+    from epicycle.pipeline.tsa.windows import default_window_revs
 
     revs = window_revs or default_window_revs(cfg)
     base = commission(

@@ -7,7 +7,7 @@ suppresses non-synchronous noise by √n (Braun 1975), so the healthy spread of 
 statistics, and of the fault lines over their floor, depends on n. No scaling law covers every
 indicator (kurtosis, crest factor and line-over-floor levels respond differently), so a
 baseline carries limits fitted on healthy windows of a geometric ladder of shorter lengths,
-W/√2, W/2, … down to :data:`~epicycle.pipeline.windows.MIN_RECORD_REVS` (the *window
+W/√2, W/2, … down to :data:`~epicycle.pipeline.tsa.windows.MIN_RECORD_REVS` (the *window
 classes*), from the same healthy runs as the main limits. A short record is cut to the longest
 class it holds (at most 29 % of it is left out) and judged with that class's limits.
 
@@ -39,7 +39,7 @@ def short_window_revs(window_revs: int, min_revs: int | None = None) -> tuple[in
         The main window, carrier revolutions.
     min_revs : int, optional
         The shortest class (default: the shortest record a diagnosis accepts,
-        :data:`~epicycle.pipeline.windows.MIN_RECORD_REVS`).
+        :data:`~epicycle.pipeline.tsa.windows.MIN_RECORD_REVS`).
 
     Returns
     -------
@@ -48,7 +48,7 @@ def short_window_revs(window_revs: int, min_revs: int | None = None) -> tuple[in
     """
     if min_revs is None:
         # imported here: the pipeline package is heavy and rules import light
-        from epicycle.pipeline.windows import MIN_RECORD_REVS
+        from epicycle.pipeline.tsa.windows import MIN_RECORD_REVS
 
         min_revs = MIN_RECORD_REVS
     out: list[int] = []

@@ -13,7 +13,7 @@ from scipy import stats
 from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording
 from epicycle.errors import ConfigError
-from epicycle.pipeline.windows import MIN_RECORD_REVS
+from epicycle.pipeline.tsa.windows import MIN_RECORD_REVS
 from epicycle.rules.baseline import Baseline, WindowDoc, baseline_from_dict, build_baseline
 from epicycle.rules.diagnosis import diagnose, judge_group, per_window_pfa
 from epicycle.rules.record_decision import count_rank, count_test_pfa, max_test_pfa
