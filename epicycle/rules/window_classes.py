@@ -135,7 +135,7 @@ def commission_window_docs(
     for key, doc in prior.windows.items():
         revs = int(key)
         rows = rows_of_length(tables.get(revs, pd.DataFrame()), revs)
-        if len(rows) < 2:
+        if len(rows) < 3:
             out[key] = doc
             continue
         updated = commission(

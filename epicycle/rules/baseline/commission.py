@@ -121,7 +121,7 @@ def _commission_indicator(
         tm = bdoc.tail.model()
         y = tm.transform.forward(x[rows])
         y = y[np.isfinite(y)]
-        if y.size < 2:
+        if y.size < 3:  # the NIG update needs three values
             bins[key] = bdoc
             continue
         nig = NormalInverseGamma.prior(tm.nig.mu, tm.nig.std, nu0).update(y)
