@@ -22,7 +22,6 @@ raise the verdict.
 from __future__ import annotations
 
 import functools
-import importlib
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -35,15 +34,16 @@ from numpy.typing import NDArray
 
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
-from epicycle.errors import ConfigError, EpicycleError, SignalError
+from epicycle.errors import ConfigError
 from epicycle.rules import decide
 from epicycle.rules.baseline import ALL, Baseline, _column
+from epicycle.rules.extract import extract_indicators as extract_indicators
 from epicycle.rules.fusion import max_score, sidak_limit
 from epicycle.rules.identify import Evidence, identify
 from epicycle.rules.record_decision import count_rank, count_test_pfa, max_test_pfa
 from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
 from epicycle.rules.sensor_health import SensorFinding, blocked_sensors, check_recording
-from epicycle.rules.window_classes import class_for_record
+from epicycle.rules.window_classes import record_table
 
 log = logging.getLogger(__name__)
 
@@ -120,79 +120,6 @@ class Diagnosis:
             "findings": [f.to_json_dict() for f in self.findings] + sensor,
             "indicators": {k: _json_float(v) for k, v in self.indicators.items()},
         }
-
-
-# --------------------------------------------------------------------------- indicators
-
-
-def extract_indicators(
-    rec: Recording, cfg: GearboxConfig, baseline: Baseline | None = None
-) -> pd.DataFrame:
-    """The indicator table the baseline was built with (generic descriptors or the pipeline)."""
-    ex = dict(baseline.extractor) if baseline is not None else {}
-    kind = ex.get("kind") or ("generic" if cfg.generic else "pipeline")
-    if kind == "generic":
-        from epicycle.rules.generic_features import GenericSettings, generic_indicators
-
-        settings = GenericSettings(**ex.get("settings", {}))
-        return generic_indicators(
-            rec, cfg, settings=settings, reference=ex.get("reference_spectra")
-        )
-    try:
-        module = importlib.import_module("epicycle.pipeline.indicator_table")
-    except ImportError as err:
-        raise EpicycleError(
-            "epicycle.pipeline.indicator_table is not available in this installation"
-        ) from err
-    table: pd.DataFrame = module.indicators(rec, cfg, window_revs=ex.get("window_revs"))
-    return table
-
-
-def record_table(
-    rec: Recording, cfg: GearboxConfig, baseline: Baseline | None
-) -> tuple[pd.DataFrame, Baseline | None]:
-    """The record's indicator table and the baseline whose limits refer to its windows.
-
-    A record shorter than the baseline's window comes back as one window of all its whole
-    carrier revolutions; it is then cut to the longest window class of the baseline it holds
-    and judged with that class's limits (:mod:`epicycle.rules.window_classes`).
-
-    Raises
-    ------
-    SignalError
-        When the record is shorter than the baseline's shortest window class.
-    """
-    table = extract_indicators(rec, cfg, baseline)
-    main = baseline.window_revs if baseline is not None else None
-    if main is None or "n_carrier_revs" not in table or not len(table):
-        return table, baseline
-    revs = pd.to_numeric(table["n_carrier_revs"], errors="coerce").to_numpy(dtype=float)
-    if np.any(revs == main):
-        # a record with gaps: full windows of its long stretches, short ones left out
-        return table.loc[revs == main].reset_index(drop=True), baseline
-    held = int(np.nanmax(revs))
-    assert baseline is not None  # main is not None
-    revs_class = class_for_record(baseline, held)
-    if revs_class is None:
-        raise SignalError(
-            f"{rec.source or 'recording'}: {held} whole carrier revolutions, shorter than the "
-            f"baseline's shortest window ({min(baseline.window_classes())} revolutions; "
-            f"limits for {list(baseline.window_classes())})"
-        )
-    short = baseline.for_window(revs_class)
-    log.info(
-        "%s: %d carrier revolutions, shorter than the %d-revolution window: judged as one "
-        "window of %d",
-        rec.source or "recording",
-        held,
-        main,
-        revs_class,
-    )
-    if revs_class != held:
-        table = extract_indicators(rec, cfg, short)
-        n = pd.to_numeric(table["n_carrier_revs"], errors="coerce").to_numpy(dtype=float)
-        table = table.loc[n == revs_class].reset_index(drop=True)
-    return table, short
 
 
 # --------------------------------------------------------------------------- judging

@@ -18,13 +18,21 @@ judge and name with the other evidence (``evidence_fallback`` of the rule).
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 
+import numpy as np
 import pandas as pd
 
+from epicycle.config import GearboxConfig
+from epicycle.core import Recording
+from epicycle.errors import SignalError
 from epicycle.rules.baseline import Baseline, WindowDoc, build_baseline, commission
+from epicycle.rules.extract import extract_indicators
 from epicycle.rules.ruleset import RuleSet
+
+log = logging.getLogger(__name__)
 
 #: Ratio of successive window classes (each class holds 1/√2 of the next one's revolutions).
 CLASS_RATIO = math.sqrt(2.0)
@@ -163,3 +171,49 @@ def data_window_docs(
         rules=rules,
         tail_kind="normal",
     )
+
+
+def record_table(
+    rec: Recording, cfg: GearboxConfig, baseline: Baseline | None
+) -> tuple[pd.DataFrame, Baseline | None]:
+    """The record's indicator table and the baseline whose limits refer to its windows.
+
+    A record shorter than the baseline's window comes back as one window of all its whole
+    carrier revolutions; it is then cut to the longest window class of the baseline it holds
+    and judged with that class's limits (:mod:`epicycle.rules.window_classes`).
+
+    Raises
+    ------
+    SignalError
+        When the record is shorter than the baseline's shortest window class.
+    """
+    table = extract_indicators(rec, cfg, baseline)
+    main = baseline.window_revs if baseline is not None else None
+    if baseline is None or main is None or "n_carrier_revs" not in table or not len(table):
+        return table, baseline
+    revs = pd.to_numeric(table["n_carrier_revs"], errors="coerce").to_numpy(dtype=float)
+    if np.any(revs == main):
+        # a record with gaps: full windows of its long stretches, short ones left out
+        return table.loc[revs == main].reset_index(drop=True), baseline
+    held = int(np.nanmax(revs))
+    revs_class = class_for_record(baseline, held)
+    if revs_class is None:
+        raise SignalError(
+            f"{rec.source or 'recording'}: {held} whole carrier revolutions, shorter than the "
+            f"baseline's shortest window ({min(baseline.window_classes())} revolutions; "
+            f"limits for {list(baseline.window_classes())})"
+        )
+    short = baseline.for_window(revs_class)
+    log.info(
+        "%s: %d carrier revolutions, shorter than the %d-revolution window: judged as one "
+        "window of %d",
+        rec.source or "recording",
+        held,
+        main,
+        revs_class,
+    )
+    if revs_class != held:
+        table = extract_indicators(rec, cfg, short)
+        n = pd.to_numeric(table["n_carrier_revs"], errors="coerce").to_numpy(dtype=float)
+        table = table.loc[n == revs_class].reset_index(drop=True)
+    return table, short
