@@ -128,7 +128,9 @@ def test_count_test_pfa_is_the_binomial_tail(windows: int, r: int) -> None:
     assert stats.binom.sf(r - 1, windows, q) == pytest.approx(0.5e-2, rel=1e-9)
     assert q > max_test_pfa(1e-2, windows, count_test=True)
     assert count_rank(2, 1) == 0
-    assert count_rank(2, windows) == 2
+    assert count_rank(2, 2) == 0  # two windows: the max test only (correlated windows)
+    assert count_rank(2, 5) == 2
+    assert count_rank(3, 12) == 3
 
 
 def test_a_fault_in_every_window_is_raised_by_the_count_test(base: Baseline) -> None:
