@@ -9,7 +9,7 @@ planet, ring tooth faults at each severity, each regime), judged by :func:`diagn
 
 * **zero-shot**: with the LPM baseline as it is;
 * **commissioned**: with the LPM baseline commissioned on ``commissioning_records`` healthy
-  records of the same machine (:func:`~epicycle.rules.baseline.commission_recordings`, the
+  records of the same machine (:func:`~epicycle.rules.commissioning.commission_recordings`, the
   ``epicycle baseline --from-recordings --prior`` path).
 
 No threshold is ever fitted to these cases: they only measure. Rates carry Clopper–Pearson
@@ -31,7 +31,8 @@ import numpy as np
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import ConfigError, SignalError
-from epicycle.rules.baseline import Baseline, commission_recordings
+from epicycle.rules.baseline import Baseline
+from epicycle.rules.commissioning import commission_recordings
 from epicycle.rules.diagnosis import diagnose, extract_indicators
 from epicycle.rules.identify import label_of
 from epicycle.rules.ruleset import RuleSet, load_rules

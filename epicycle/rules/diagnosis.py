@@ -2,19 +2,29 @@
 
 ``diagnose(rec, cfg, baseline=None, rules=None)`` returns a :class:`Diagnosis` whose
 ``to_json_dict()`` is ARCHITECTURE's Diagnosis JSON. Each rule group (component instance) is
-judged on its characteristic function — the fused health indicator, or each indicator — by the
-hysteresis / k-of-n machine of :mod:`epicycle.rules.decide` (the ObsPy trigger model),
+judged on its characteristic function — the fused health indicator, or each indicator —
 windows outside the rule's gates or needing a failed sensor are not judged, and the level a
-recording reached is its finding's severity. Sensor problems are findings of component
-``"sensor"`` (indicator ``"sensor:<check>:<channel>"``): they block machine alarms and never
-count as gear faults or raise the verdict.
+recording reached is its finding's severity. The batch decision is about the record
+(``decision="record"``): a level is raised when the largest of the n judged windows exceeds
+the level's limit at the Šidák per-window PFA, or when k of them exceed the limit whose
+binomial tail is the designed PFA (:mod:`epicycle.rules.record_decision`), so that a record
+of one window or of many has the designed false-alarm probability per record; k-of-n
+persistence on per-window limits, which a record of one window can never meet, is the
+streaming form
+(``decision="persistence"``: the hysteresis / k-of-n machine of :mod:`epicycle.rules.decide`,
+the ObsPy trigger model). A record shorter than the baseline's window is one window, judged
+with the baseline's limits of that window length (:mod:`epicycle.rules.window_classes`).
+Sensor problems are findings of component ``"sensor"`` (indicator
+``"sensor:<check>:<channel>"``): they block machine alarms and never count as gear faults or
+raise the verdict.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,13 +40,17 @@ from epicycle.rules.baseline import ALL, Baseline, _column
 from epicycle.rules.extract import extract_indicators as extract_indicators
 from epicycle.rules.fusion import max_score, sidak_limit
 from epicycle.rules.identify import Evidence, identify
+from epicycle.rules.record_decision import count_rank, count_test_pfa, max_test_pfa
 from epicycle.rules.ruleset import Group, Rule, RuleSet, load_rules
 from epicycle.rules.sensor_health import SensorFinding, blocked_sensors, check_recording
+from epicycle.rules.window_classes import record_table
 
 log = logging.getLogger(__name__)
 
 _FAULT_EVENT = {"sun": "sun", "planet": "planet", "ring": "ring"}
 _SEVERITY = {"alert": decide.ALERT, "alarm": decide.ALARM}
+#: Designed PFA → the per-window PFA a limit is set at.
+PfaScale = Callable[[float], float]
 
 
 @dataclass(frozen=True)
@@ -133,10 +147,16 @@ def evidence_margin(
     the Šidák alert limit of that many columns (:mod:`epicycle.rules.fusion`); NaN when the
     rule names no evidence. The median, not the max: a fault is present in every window.
     """
-    names = [
-        c for c in group.columns if group.rule.is_evidence(c) and base and c in base.indicators
-    ]
-    if base is None or not names or not judged.any():
+    if base is None or not judged.any():
+        return math.nan
+    names = [c for c in group.columns if group.rule.is_evidence(c) and c in base.indicators]
+    if not names:
+        names = [
+            c
+            for c in group.columns
+            if group.rule.is_evidence(c, fallback=True) and c in base.indicators
+        ]
+    if not names:
         return math.nan
     z = max_score(base.exceedance_z(table.loc[judged], names))
     if not np.isfinite(z).any():
@@ -144,14 +164,38 @@ def evidence_margin(
     return float(np.nanmedian(z)) - sidak_limit(len(names), base.pfa_alert)
 
 
-def _levels(base: Baseline | None, rule: Rule, name: str, bin_key: str) -> decide.Levels:
+def per_window_pfa(pfa: float, windows: int) -> float:
+    """Šidák per-window PFA giving ``pfa`` for the largest of ``windows`` windows."""
+    return max_test_pfa(pfa, windows, count_test=False)
+
+
+def _level_value(
+    base: Baseline, name: str, ref: float | str, bin_key: str, scale: PfaScale
+) -> float:
+    if not isinstance(ref, str):
+        return float(ref)
+    pfa = scale(base.pfa_of(ref))
+    if name.startswith("hi:"):
+        return base.health_limit(name[3:], pfa)
+    return base.tail(name, bin_key).threshold(pfa)
+
+
+def _per_window(pfa: float) -> float:
+    return pfa
+
+
+def _levels(
+    base: Baseline | None, rule: Rule, name: str, bin_key: str, scale: PfaScale = _per_window
+) -> decide.Levels:
+    """On/off levels of one series; baseline references at the per-window PFA ``scale``
+    gives for the designed one (default: the per-window design itself)."""
     refs = (rule.alert, rule.alert_off, rule.alarm, rule.alarm_off)
     if base is None:
         if any(isinstance(r, str) for r in refs):
             raise ConfigError(f"rules.{rule.name}", "levels refer to a baseline but none is given")
         vals = [float(r) for r in refs]
     else:
-        vals = [base.level(name, r, bin_key) for r in refs]
+        vals = [_level_value(base, name, r, bin_key, scale) for r in refs]
     a_on, a_off, m_on, m_off = vals
     return decide.Levels(a_on, min(a_off, a_on), max(m_on, a_on), min(m_off, max(m_on, a_on)))
 
@@ -182,28 +226,72 @@ def _score(base: Baseline | None, name: str, value: float, bin_key: str) -> floa
     return float(min(-math.log10(max(pfa, 1e-300)), 300.0))
 
 
+def _record_level(
+    values: NDArray[np.float64],
+    max_levels: Sequence[decide.Levels],
+    count_levels: Sequence[decide.Levels] | None,
+    r: int,
+    judged: NDArray[np.bool_],
+) -> tuple[int, Sequence[decide.Levels]]:
+    """Highest level that the max test or the count test raises
+    (:mod:`epicycle.rules.record_decision`), and the levels of the test that raised it."""
+    idx = [int(i) for i in np.flatnonzero(judged)]
+    for target in (decide.ALARM, decide.ALERT):
+        if any(values[i] >= max_levels[i].on(target) for i in idx):
+            return target, max_levels
+        hits = sum(values[i] >= count_levels[i].on(target) for i in idx) if count_levels else 0
+        if count_levels is not None and hits >= r:
+            return target, count_levels
+    return decide.HEALTHY, max_levels
+
+
 def judge_group(
-    table: pd.DataFrame, base: Baseline | None, group: Group, bad_sensors: Sequence[str] = ()
+    table: pd.DataFrame,
+    base: Baseline | None,
+    group: Group,
+    bad_sensors: Sequence[str] = (),
+    decision: str = "record",
 ) -> GroupResult | None:
-    """Run the decision machine of one group; the strongest series' outcome (None: unjudged)."""
+    """Judge one group; the strongest series' outcome (None: unjudged).
+
+    ``decision``: ``"record"`` (the batch: Šidák over the judged windows, module docstring)
+    or ``"persistence"`` (the streaming machine of :mod:`epicycle.rules.decide`).
+    """
+    if decision not in ("record", "persistence"):
+        raise ValueError(f"decision must be 'record' or 'persistence', got {decision!r}")
     rule = group.rule
     gates = decide.gate_mask(table, rule.gates, bad_sensors)
     best: GroupResult | None = None
     for name, values, bins in _series(table, base, group):
-        per_bin = {str(b): _levels(base, rule, name, str(b)) for b in np.unique(bins)}
-        levels = [per_bin[str(b)] for b in bins]
-        reported, state = decide.run(
-            values,
-            levels,
-            k=rule.persistence.k,
-            n=rule.persistence.n,
-            gates=gates,
-            latch=rule.latch,
-        )
         judged = gates & np.isfinite(values)
         if not judged.any():
             continue
-        level = int(reported.max()) if rule.latch else state.reported
+        n = int(judged.sum())
+        r = count_rank(rule.persistence.k, n)
+        keys = [str(b) for b in np.unique(bins)]
+        if decision == "record":
+            by_max = functools.partial(max_test_pfa, windows=n, count_test=r > 0)
+            per_bin = {b: _levels(base, rule, name, b, by_max) for b in keys}
+            count_levels = None
+            if r:
+                by_count = functools.partial(count_test_pfa, windows=n, r=r)
+                per_count = {b: _levels(base, rule, name, b, by_count) for b in keys}
+                count_levels = [per_count[str(b)] for b in bins]
+            level, levels = _record_level(
+                values, [per_bin[str(b)] for b in bins], count_levels, r, judged
+            )
+        else:
+            per_bin = {b: _levels(base, rule, name, b) for b in keys}
+            levels = [per_bin[str(b)] for b in bins]
+            reported, state = decide.run(
+                values,
+                levels,
+                k=rule.persistence.k,
+                n=rule.persistence.n,
+                gates=gates,
+                latch=rule.latch,
+            )
+            level = int(reported.max()) if rule.latch else state.reported
         level = min(level, _SEVERITY[rule.severity])
         i = int(np.flatnonzero(judged)[np.argmax(values[judged])])
         lv = levels[i]
@@ -227,11 +315,12 @@ def judge_table(
     base: Baseline | None,
     rules: RuleSet,
     bad_sensors: Sequence[str] = (),
+    decision: str = "record",
 ) -> list[GroupResult]:
-    """Judge every rule group present in an indicator table."""
+    """Judge every rule group present in an indicator table (``decision``: :func:`judge_group`)."""
     out = []
     for group in rules.groups(table.columns).values():
-        res = judge_group(table, base, group, bad_sensors)
+        res = judge_group(table, base, group, bad_sensors, decision)
         if res is not None:
             out.append(res)
     return out
@@ -288,7 +377,11 @@ def contributions(
 ) -> list[tuple[str, float]]:
     """Indicators that carry a fused HI: median |z| per indicator, largest first."""
     doc = base.health[key]
-    z = np.nanmedian(np.abs(base.zscores(table, doc.indicators)), axis=0)
+    absz = np.abs(base.zscores(table, doc.indicators))
+    seen = np.isfinite(absz).any(axis=0)  # an indicator NaN in every window has no median
+    z = np.full(absz.shape[1], np.nan)
+    if seen.any():
+        z[seen] = np.nanmedian(absz[:, seen], axis=0)
     order = np.argsort(-np.nan_to_num(z))[:top]
     return [(doc.indicators[i], float(z[i])) for i in order]
 
@@ -328,6 +421,7 @@ def diagnose(
     rules: RuleSet | None = None,
     *,
     table: pd.DataFrame | None = None,
+    decision: str = "record",
 ) -> Diagnosis:
     """Diagnose one recording (see the module docstring).
 
@@ -343,6 +437,9 @@ def diagnose(
         Default: the shipped ``configs/rules_default.toml``.
     table : DataFrame, optional
         Precomputed indicator table (skips extraction).
+    decision : str
+        ``"record"`` (default: one decision about the record at the designed PFA per record)
+        or ``"persistence"`` (k-of-n over windows, the daemon's rule).
     """
     if cfg.generic and baseline is None:
         raise ConfigError(
@@ -353,8 +450,9 @@ def diagnose(
     rules = rules or load_rules()
     sensor = check_recording(rec, cfg)
     bad = blocked_sensors(sensor)
-    table = extract_indicators(rec, cfg, baseline) if table is None else table
-    results = judge_table(table, baseline, rules, bad)
+    if table is None:
+        table, baseline = record_table(rec, cfg, baseline)
+    results = judge_table(table, baseline, rules, bad, decision)
     findings, evidence = findings_of(results, cfg)
     identified = identify(evidence)
     # the identified component's finding first: readers (and the demo table) take the head

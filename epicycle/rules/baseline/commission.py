@@ -22,7 +22,6 @@ from epicycle.rules.baseline.schema import (
     _column,
     indicator_columns,
 )
-from epicycle.rules.extract import extract_indicators
 from epicycle.rules.fusion import hi_limit, shrunk_correlation
 from epicycle.rules.ruleset import (
     RuleSet,
@@ -122,7 +121,7 @@ def _commission_indicator(
         tm = bdoc.tail.model()
         y = tm.transform.forward(x[rows])
         y = y[np.isfinite(y)]
-        if y.size < 2:
+        if y.size < 3:  # the NIG update needs three values
             bins[key] = bdoc
             continue
         nig = NormalInverseGamma.prior(tm.nig.mu, tm.nig.std, nu0).update(y)
@@ -152,47 +151,3 @@ def _commission_health(
             }
         )
     return out
-
-
-def commission_recordings(
-    recordings: Sequence[Any],
-    cfg: Any,
-    *,
-    prior: Baseline | None = None,
-    rules: RuleSet | None = None,
-    prior_strength: float = 30.0,
-    settings: Any = None,
-) -> Baseline:
-    """Commission a baseline from a machine's healthy recordings (``Recording`` objects).
-
-    Generic mode (no ``[gearbox]``, or no prior): the kinematics-free descriptors of
-    :mod:`epicycle.rules.generic_features`, reference spectra learnt from the recordings and
-    stored in the baseline's ``extractor``. With an LPM prior: the prior's extractor (the
-    pipeline's indicators), updated by :func:`commission`.
-    """
-    sources = tuple(str(getattr(r, "source", "")) for r in recordings)
-    if prior is None or cfg.generic:
-        from epicycle.rules.generic_features import GenericSettings, commissioning_table
-
-        st = settings or GenericSettings()
-        table, ref = commissioning_table(recordings, cfg, st)
-        extractor = {"kind": "generic", "settings": st.to_dict(), "reference_spectra": ref}
-        return commission(
-            table,
-            rules=rules,
-            recordings=sources,
-            config_hash=cfg.config_hash(),
-            extractor=extractor,
-            pfa_alert=rules.pfa_alert if rules else 1e-2,
-            pfa_alarm=rules.pfa_alarm if rules else 1e-3,
-        )
-    tables = [
-        extract_indicators(r, cfg, prior).assign(recording=i) for i, r in enumerate(recordings)
-    ]
-    return commission(
-        pd.concat(tables, ignore_index=True),
-        prior=prior,
-        rules=rules,
-        prior_strength=prior_strength,
-        recordings=sources,
-    )
