@@ -1,6 +1,6 @@
 """epicycle: condition-monitoring diagnostics for planetary gearboxes.
 
-Stable entry points (ARCHITECTURE.md "Python API")::
+Stable entry points (docs/architecture.md "Python API")::
 
     import epicycle
     cfg = epicycle.load_config("gearbox.toml")

@@ -1,7 +1,7 @@
 """Gearbox configuration: TOML → validated, frozen objects.
 
 One typed schema (pydantic v2, ``extra="forbid"``) validated at load; every error names the
-dotted key path (``gearbox.planets: ...``). The minimal config of ARCHITECTURE.md is accepted
+dotted key path (``gearbox.planets: ...``). The minimal config of docs/architecture.md is accepted
 as written; a config with only ``[[sensors]]`` (plus ``[recording] fs_hz``) is the *generic
 mode* for machines whose geometry and tacho are unknown.
 
@@ -204,7 +204,7 @@ class LpmShaft(_Section):
 
 
 class LpmBench(_Section):
-    """``[lpm.bench]``: the back-to-back bench (reaction set + test set, SPEC §1)."""
+    """``[lpm.bench]``: the back-to-back bench (reaction set + test set, docs/spec.md §1)."""
 
     test_ring_torsional_stiffness_nm_per_rad: float = Field(gt=0)
     sun_shaft: LpmShaft
@@ -223,7 +223,7 @@ class LpmDamping(_Section):
 
 
 class LpmMotor(_Section):
-    """``[lpm.motor]``: asynchronous motor for electro-mechanical run-ups (SPEC §3).
+    """``[lpm.motor]``: asynchronous motor for electro-mechanical run-ups (docs/spec.md §3).
 
     ``law = "study"`` is the study's torque–slip law
     Tm = Tb / ((1 + (sb − s)²)·(a/s − b·s²)); ``"kloss"`` the standard Kloss curve
@@ -243,7 +243,7 @@ class LpmMotor(_Section):
 
 
 class LpmSection(_Section):
-    """``[lpm]``: lumped-parameter model parameters (SPEC §3), SI units."""
+    """``[lpm]``: lumped-parameter model parameters (docs/spec.md §3), SI units."""
 
     dof: Literal["planar", "3d", "torsional"] = "planar"
     mesh: LpmMesh
@@ -386,6 +386,7 @@ def _check_overlap(gb: GearboxSection) -> None:
 
 
 def format_validation_error(err: ValidationError) -> tuple[str, str]:
+    """The dotted key and a one-line message of a pydantic validation error's first problem."""
     first = err.errors()[0]
     loc = [str(p) for p in first["loc"]]
     msg = first["msg"]

@@ -3,7 +3,7 @@
 ``Channel`` and ``Recording`` hold measured (or simulated) signals; ``SpeedProfile`` and
 ``AngleSignal`` are the pipeline's products. All are immutable: operations return new objects,
 so the daemon can hand one block to several consumers without one changing another's data
-(STYLE.md, "immutable core objects"). Sample arrays are stored read-only.
+(docs/style.md, "immutable core objects"). Sample arrays are stored read-only.
 
 Data gaps (lost CAN frames, dropped blocks) are never hidden: a channel declares the sample
 ranges it does not have in ``gaps``; those samples are NaN and every other sample is finite.

@@ -2,7 +2,7 @@
 
 Every error a user can cause derives from :class:`EpicycleError`; where a built-in exception
 means the same thing the class derives from it too, so ``except ValueError`` keeps working
-(the python-can habit, see STYLE.md).
+(the python-can habit, see docs/style.md).
 """
 
 from __future__ import annotations

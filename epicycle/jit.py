@@ -9,10 +9,11 @@ cache (``NUMBA_CACHE_DIR``), so a new process loads it instead of compiling agai
 documentation, "Notes on caching"). Within a process each kernel is compiled once (memoised
 here).
 
-What a cold process still pays (measured on a 30 s bench record, see the structure notes in
-docs/architecture.md): importing numba and building its typing context once, about a third of
-the first ``epicycle.pipeline.indicators`` call; the cached kernels themselves load in a few
-milliseconds each.
+What a new process still pays, measured on the first ``epicycle.pipeline.indicators`` call of a
+30 s bench record (cProfile, December 2026): with the disk cache in place no kernel compiles;
+the call is dominated by imports done on first use (pandas about a third, numba about a
+quarter) and by numba building its typing context once (about a quarter). Without a cache (a
+fresh checkout or a changed kernel) the same call took about three times as long.
 
 Helpers a kernel calls must be compiled too: pass them as ``helpers``; their compiled forms
 replace the plain functions in the kernel's module namespace before the kernel is first
@@ -28,7 +29,7 @@ import importlib.util
 from collections.abc import Callable, Hashable
 from typing import Any
 
-#: Memo of compiled kernels: (function, options) → compiled dispatcher, or None without numba.
+#: Compiled kernels by (function, helper names, options); None without numba.
 _COMPILED: dict[Hashable, Callable[..., Any] | None] = {}
 
 
@@ -84,7 +85,8 @@ def compiled(
     callable or None
         The compiled dispatcher (memoised per function and options), ``None`` without numba.
     """
-    key = (fn, helpers, fastmath, inline, inline_helpers)
+    # helpers by name: once compiled, the module holds their dispatchers under the same names
+    key = (fn, tuple(h.__name__ for h in helpers), fastmath, inline, inline_helpers)
     if key not in _COMPILED:
         _COMPILED[key] = _compile(fn, helpers, fastmath, inline, inline_helpers)
     return _COMPILED[key]

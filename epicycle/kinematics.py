@@ -6,7 +6,7 @@ reported as magnitudes. Everything follows from Willis' equation for a simple pl
 
     (ω_s − ω_c)·Z_s = −(ω_r − ω_c)·Z_r ,   (ω_p − ω_c)·Z_p = (ω_r − ω_c)·Z_r
 
-Characteristic frequencies (SPEC §2, corrected; McFadden & Smith 1985; Feng & Zuo 2012,
+Characteristic frequencies (docs/spec.md §2, corrected; McFadden & Smith 1985; Feng & Zuo 2012,
 "Vibration signal models for fault diagnosis of planetary gearboxes", J. Sound Vib. 331):
 
 * mesh: f_m = Z_s·|f_s − f_c| = Z_r·|f_r − f_c|
@@ -258,7 +258,7 @@ class Kinematics:
         )
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The ``epicycle kinematics --json`` object (ARCHITECTURE / foundation issue)."""
+        """The ``epicycle kinematics --json`` object (docs/architecture.md)."""
         out: dict[str, Any] = {
             "input_rpm": self.input_rpm,
             "shafts_hz": self.shafts_hz,
@@ -281,7 +281,7 @@ def mesh_phases(stage: PlanetaryStage) -> dict[str, np.ndarray]:
 
     Ring–planet phase of planet n: Z_r·α_n/2π mod 1; sun–planet: −Z_s·α_n/2π mod 1
     (Parker & Lin 2004, "Mesh phasing relationships in planetary and epicyclic gears",
-    J. Mech. Des. 126; SPEC §2). The phase between the sun and ring meshes of one planet
+    J. Mech. Des. 126; docs/spec.md §2). The phase between the sun and ring meshes of one planet
     depends on tooth geometry and is computed by the models (``epicycle.models``).
     """
     alpha = np.asarray(stage.planet_angles_rad) / (2 * math.pi)
@@ -362,7 +362,7 @@ class Line:
 def hann_lobe_spectrum(m: np.ndarray, n_planets: int) -> np.ndarray:
     """Fourier coefficients |W_m|/W_0 of a periodic Hann lobe of width 2π/N in carrier angle.
 
-    The planet-pass window of SPEC §3 (a Hann lobe of length T_c/N centred on the planet
+    The planet-pass window of docs/spec.md §3 (a Hann lobe of length T_c/N centred on the planet
     passing the sensor). Closed form: with u = m/N, W_m ∝ sinc(u)/(1 − u²).
     """
     u = np.asarray(m, dtype=float) / n_planets

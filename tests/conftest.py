@@ -33,5 +33,5 @@ def bench_config() -> GearboxConfig:
 
 @pytest.fixture(scope="session")
 def minimal_config() -> GearboxConfig:
-    """The minimal config of ARCHITECTURE.md."""
+    """The minimal config of docs/architecture.md."""
     return load_config(CONFIGS / "minimal.toml")

@@ -1,4 +1,4 @@
-"""Kinematics: Willis' equation, SPEC §2 identities and check values, phasing, sidebands."""
+"""Kinematics: Willis' equation, docs/spec.md §2 identities and check values, phasing, sidebands."""
 
 from __future__ import annotations
 
@@ -93,7 +93,7 @@ def test_surviving_lines_are_multiples_of_n_for_equal_spacing() -> None:
     assert all(line.carrier_order % 3 == 0 for line in lines)
     best = dominant_lines(lines)
     assert [b.carrier_order for b in best] == [66, 129, 195]
-    # |f_max − f_m| ≤ N·fc/2 (SPEC §2)
+    # |f_max − f_m| ≤ N·fc/2 (docs/spec.md §2)
     assert all(abs(b.sideband) <= 1.5 for b in best)
 
 

@@ -10,6 +10,7 @@ test sees the source as written, whatever is installed.
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -197,3 +198,53 @@ def test_function_level_relative_and_string_imports_are_seen() -> None:
 def test_module_is_at_most_800_lines(module: str) -> None:
     n = len(MODULES[module].read_text(encoding="utf-8").splitlines())
     assert n <= MAX_MODULE_LINES, f"{module}: {n} lines (split it by job)"
+
+
+# --------------------------------------------------------------------------- documentation
+
+DOCS = PACKAGE.parent / "docs"
+#: Public functions with four or more parameters and still no ``Parameters`` section, when the
+#: docstring rule came in: the list may only shrink (document one, delete its line).
+UNDOCUMENTED = Path(__file__).with_name("undocumented_parameters.txt")
+
+
+def test_cited_design_notes_exist() -> None:
+    cited, stale = set(), []
+    for module, path in MODULES.items():
+        text = path.read_text(encoding="utf-8")
+        cited.update(re.findall(r"docs/([\w-]+\.md)", text))
+        # documents named in capitals (SPEC §3, ARCHITECTURE) that the repository does not hold
+        bare = re.findall(r"\b(?:SPEC §|ARCHITECTURE\b|STYLE\.md)", text)
+        stale += [f"{module}: {m}" for m in bare]
+    assert cited, "the package cites no design note"
+    assert sorted(n for n in cited if not (DOCS / n).is_file()) == []
+    assert stale == []
+
+
+def _public_functions() -> Iterator[tuple[str, ast.FunctionDef]]:
+    for module, path in MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
+                yield f"{module}.{node.name}", node
+            elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+                for fn in node.body:
+                    if isinstance(fn, ast.FunctionDef) and not fn.name.startswith("_"):
+                        yield f"{module}.{node.name}.{fn.name}", fn
+
+
+def undocumented_parameters() -> set[str]:
+    """Public functions with ≥ 4 parameters whose docstring has no ``Parameters`` section."""
+    out = set()
+    for name, fn in _public_functions():
+        args = [a.arg for a in (*fn.args.args, *fn.args.kwonlyargs) if a.arg not in {"self", "cls"}]
+        if len(args) >= 4 and "Parameters\n" not in (ast.get_docstring(fn) or ""):
+            out.add(name)
+    return out
+
+
+def test_public_functions_with_many_parameters_document_them() -> None:
+    known = set(UNDOCUMENTED.read_text(encoding="utf-8").split())
+    found = undocumented_parameters()
+    assert sorted(found - known) == [], "add a numpydoc Parameters section"
+    assert sorted(known - found) == [], f"documented now: delete from {UNDOCUMENTED.name}"

@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 from epicycle.core import Recording
 
 #: Hard cap on any allocation derived from a file header (samples per channel), so that a
-#: corrupt header cannot exhaust memory (xarray/mcap habit, STYLE.md).
+#: corrupt header cannot exhaust memory (xarray/mcap habit, docs/style.md).
 MAX_SAMPLES_PER_CHANNEL = 2_000_000_000 // 8
 #: Hard cap on the number of channels a header may announce.
 MAX_CHANNELS = 4096
@@ -126,7 +126,9 @@ class Source(Protocol):
 
     def __iter__(self) -> Iterator[Recording]: ...
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Stop the source and release its resources (idempotent)."""
+        ...
 
     def __enter__(self) -> Source: ...
 

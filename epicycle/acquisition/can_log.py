@@ -227,7 +227,7 @@ def write(recording: Recording, path: Path) -> None:
     """Write a recording as a BLF or ASC log of DAQ frames (layout ``daq_canfd.dbc``).
 
     BLF keeps CAN FD flags and absolute timestamps; ASC keeps times relative to the first
-    frame (ECOSYSTEM.md), so an ASC round trip loses ``start_time``.
+    frame (docs/ecosystem.md), so an ASC round trip loses ``start_time``.
 
     Raises
     ------

@@ -1,6 +1,6 @@
 """Test-lab MATLAB exports (Simcenter Testlab ``Signal`` structs): v5 read/write, v7.3 read.
 
-Layout (ECOSYSTEM.md): variables ``Signal`` (or ``Signal_0``, ``Signal_1``, ... one per
+Layout (docs/ecosystem.md): variables ``Signal`` (or ``Signal_0``, ``Signal_1``, ... one per
 quantity group) with ``x_values.{start_value, increment, number_of_values,
 quantity.label}``, ``y_values.values`` (N × C), ``y_values.quantity.label`` (unit) and
 ``function_record.name`` (channel names). Level-5 files (MathWorks, "MAT-File Format",

@@ -1,6 +1,6 @@
 """MCAP recordings: one protobuf message per block of samples, one topic per rate group.
 
-Layout (ECOSYSTEM.md): schema ``epicycle.VibrationBlock`` (protobuf, descriptor built at
+Layout (docs/ecosystem.md): schema ``epicycle.VibrationBlock`` (protobuf, descriptor built at
 run time — no protoc) with ``seq``, ``t0_ns``, ``fs_hz``, ``n_channels``, ``n_samples``,
 ``layout`` and ``data`` (float32 little-endian, channel-major). The message ``log_time`` is
 the first sample's time (ns), ``publish_time`` the host time at which the block was

@@ -6,7 +6,7 @@ at Nodal DOF") frames each dataset by ``-1`` lines. A test-lab export is dataset
 (1 = time response), record 7 the ordinate data type, number of points, abscissa spacing,
 start and increment, records 8–11 the axis types (12 acceleration, 17 time, 19 rpm, ...) and
 unit labels. Parsing is delegated to pyuff 2.5.8 (Slavič et al., ladisk/pyuff) with its
-known pitfalls handled here (ECOSYSTEM.md):
+known pitfalls handled here (docs/ecosystem.md):
 
 * framing and point counts are checked by us, since pyuff silently drops an unterminated
   final dataset and reads whatever a truncated block holds;

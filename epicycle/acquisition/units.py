@@ -6,7 +6,7 @@ factors of the SI brochure (BIPM 2019, 9th ed.; standard gravity g_n = 9.80665 m
 1901) and turns NaN runs into declared gaps. Unknown labels are kept verbatim with quantity
 ``"other"`` and logged, so that nothing is silently rescaled.
 
-The project keeps rotational speed in rpm and torque in N·m (ARCHITECTURE.md channel
+The project keeps rotational speed in rpm and torque in N·m (docs/architecture.md channel
 conventions), so those are the "SI" targets of speed and torque here.
 """
 

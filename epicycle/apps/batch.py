@@ -127,7 +127,8 @@ def run_batch(
 def _context(func: Callable[..., Any], preload: Sequence[str]) -> Any:
     """A forkserver that has imported ``func``'s module once: workers fork from it, so each
     starts with numpy/scipy/pandas already loaded (a spawned worker re-imports them, seconds
-    per worker). Forking the parent itself is unsafe once BLAS or Dask threads run in it."""
+    per worker). Forking the parent itself is unsafe once BLAS or Dask threads run in it.
+    """
     ctx = get_context("forkserver")
     ctx.set_forkserver_preload([func.__module__, *preload])
     return ctx

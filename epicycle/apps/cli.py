@@ -1,7 +1,7 @@
 """The ``epicycle`` command line (console-script entry point :func:`main`).
 
 Each subcommand lives in its own module exposing ``register(subparsers)``; the module list
-below is the only place that knows them all. Exit codes (ARCHITECTURE.md): 0 success whatever
+below is the only place that knows them all. Exit codes (docs/architecture.md): 0 success whatever
 the verdict, 2 bad usage or bad input (the message names the file and what is wrong),
 1 internal error.
 """

@@ -1,7 +1,7 @@
 """``epicycle diagnose``: offline batch diagnosis of recorded runs.
 
 Each recording is read (any supported format), run through the pipeline and the rules, and
-reported as one Diagnosis JSON object (ARCHITECTURE.md). A bad file never stops the batch: it
+reported as one Diagnosis JSON object (docs/architecture.md). A bad file never stops the batch: it
 is reported with its error, the others complete, and the exit code is 2 if any input failed.
 
 Without ``--baseline`` an LPM baseline is built for the config (the documented default model

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Print the mode table or the JSON object of ARCHITECTURE.md."""
+    """Print the mode table or the JSON object of docs/architecture.md."""
     from epicycle.models.lpm.modal import modal
 
     cfg = load_config(args.config)

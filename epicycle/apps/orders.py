@@ -1,6 +1,6 @@
 """Orders report of one recording: speed profile, order spectrum, order map (``epicycle orders``).
 
-JSON output follows ARCHITECTURE.md "Orders JSON"; ``--png`` draws speed, order spectrum and
+JSON output follows docs/architecture.md "Orders JSON"; ``--png`` draws speed, order spectrum and
 order map (matplotlib, Agg backend).
 """
 
@@ -21,7 +21,7 @@ from epicycle.pipeline.resample import order_track
 from epicycle.pipeline.spectra import OrderMap, OrderSpectrum, order_map, order_spectrum
 from epicycle.pipeline.speed.tacho import speed_profile
 
-#: Peaks listed in the JSON (ARCHITECTURE: at least 20).
+#: Peaks listed in the JSON (docs/architecture.md: at least 20).
 N_PEAKS = 20
 #: Default highest order when no gearbox is known.
 DEFAULT_MAX_ORDER = 100.0
@@ -39,7 +39,7 @@ class OrdersResult:
     order_map: OrderMap | None
 
     def to_json_dict(self, recording: str) -> dict[str, Any]:
-        """The ARCHITECTURE.md "Orders JSON" object."""
+        """The docs/architecture.md "Orders JSON" object."""
         prof = self.profile
         rpm = revolution_mean_rpm(prof, np.linspace(prof.t_start_s, prof.t_end_s, 4096))
         return {

@@ -1,6 +1,6 @@
 """``epicycle orders``: speed profile, order spectrum and order map of one recording.
 
-JSON output follows ARCHITECTURE.md "Orders JSON"; ``--png`` draws speed, order spectrum and
+JSON output follows docs/architecture.md "Orders JSON"; ``--png`` draws speed, order spectrum and
 order map. The analysis lives in :mod:`epicycle.apps.orders`, imported only when the command
 runs, so that the CLI starts without loading scipy.signal.
 """

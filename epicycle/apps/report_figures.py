@@ -2,7 +2,7 @@
 
 Speed profile, order spectrum with the kinematic orders marked (GMF harmonics, the dominant
 ring-sensor lines of the planet summation, and the sun / planet / ring fault sidebands around
-them — SPEC §2), order map (order × rpm), the carrier TSA with the separated planet and sun
+them — docs/spec.md §2), order map (order × rpm), the carrier TSA with the separated planet and sun
 averages (McFadden 1991), and the findings against their thresholds.
 """
 

@@ -28,7 +28,7 @@ under one ``[scenario]`` table; every key is optional and takes the simulate() d
 
 ``[[scenario.speed_points]]`` (``t_s``, ``rpm``) likewise replaces the regime's speed, e.g. a
 random run-up. Unknown keys and bad values are rejected with the dotted key and the file
-(:class:`~epicycle.errors.ConfigError`), as the gearbox config is (ARCHITECTURE).
+(:class:`~epicycle.errors.ConfigError`), as the gearbox config is (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ class ScenarioSpec(BaseModel):
         return self
 
     def merged(self, **overrides: Any) -> ScenarioSpec:
-        """This scenario with every ``overrides`` value that is not ``None`` replacing its key.
+        """The scenario with every ``overrides`` value that is not ``None`` replacing its key.
 
         Raises
         ------

@@ -1,4 +1,4 @@
-"""Operating regimes of the simulations: input speed and load as functions of time (SPEC §4).
+"""Operating regimes of the simulations: input speed and load over time (docs/spec.md §4).
 
 * ``stationary``: constant speed and load;
 * ``run-up`` / ``run-down``: linear speed ramp over the recording between ``rpm_from`` and

@@ -1,4 +1,4 @@
-"""Transducer models: ring accelerometer with planet-pass window, tacho pulses, noise (SPEC §3).
+"""Transducers: ring accelerometer with planet-pass window, tacho pulses, noise (docs/spec.md §3).
 
 A transducer fixed on the ring sees each planet mostly while it passes (McFadden & Smith 1985,
 "An explanation for the asymmetry of the modulation sidebands about the tooth meshing

@@ -1,6 +1,6 @@
 """Signal processing: speed, order tracking, spectra, planetary TSA, condition indicators.
 
-Stable entry points (ARCHITECTURE.md "Python API")::
+Stable entry points (docs/architecture.md "Python API")::
 
     speed = epicycle.pipeline.speed_profile(rec, cfg)
     ang = epicycle.pipeline.order_track(rec, speed, channel="acc_ring", shaft="carrier",

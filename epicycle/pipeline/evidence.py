@@ -14,7 +14,7 @@ Separated averages (locates the component)
     J. Sound Vib. 144; McFadden 1994, J. Vib. Acoust. 116). Ring faults are carrier
     synchronous: they are read in the carrier TSA at multiples of the planet-pass order N
     (every planet hits the defect once per carrier revolution) outside the clusters of
-    healthy planet-pass sidebands h·M ± j·N (SPEC §2, :func:`epicycle.kinematics.
+    healthy planet-pass sidebands h·M ± j·N (docs/spec.md §2, :func:`epicycle.kinematics.
     ring_sensor_lines`).
 
 Envelope and order spectra (independent of the separation)
@@ -151,7 +151,7 @@ def _lines(
     """Lines h·M + q·rate + m (h = ``mesh_harmonic``; h = 0: the envelope spectrum).
 
     Around a mesh harmonic (h ≥ 1) the fault harmonics q run on both sides (±q); the planet
-    sum includes the sun-mesh phase −h·Z_s·α_n/2π (SPEC §3 mesh phasing).
+    sum includes the sun-mesh phase −h·Z_s·α_n/2π (docs/spec.md §3 mesh phasing).
     """
     n = stage.n_planets
     centre = mesh_harmonic * mesh_per_carrier_rev(stage)
@@ -195,7 +195,8 @@ def planet_fault_lines(stage: PlanetaryStage) -> list[FaultLine]:
 @functools.lru_cache(maxsize=32)
 def sun_sideband_lines(stage: PlanetaryStage) -> list[FaultLine]:
     """Order-spectrum sidebands of a local sun fault about mesh harmonics 1 … 3 that survive
-    the planet summation (q = ±2 … ±max(N, 2), as :func:`sun_fault_lines`)."""
+    the planet summation (q = ±2 … ±max(N, 2), as :func:`sun_fault_lines`).
+    """
     rate = mesh_per_carrier_rev(stage) / stage.sun_teeth
     planets = list(range(stage.n_planets))
     q = range(2, max(stage.n_planets, 2) + 1)

@@ -206,7 +206,8 @@ def _baseline_columns(
 
 def _column_name(key: str, prefix: str) -> str:
     """``tsa_*`` → ``{prefix}_*``, ``residual_*`` → ``{prefix}_residual_*`` (same for
-    ``difference_*``); the carrier (prefix ``tsa``) keeps the keys."""
+    ``difference_*``); the carrier (prefix ``tsa``) keeps the keys.
+    """
     if prefix == "tsa":
         return key
     return prefix + key[3:] if key.startswith("tsa_") else f"{prefix}_{key}"
@@ -286,7 +287,7 @@ def _sensor_angle(
 ) -> float:
     """Separation angle: the configured sensor angle, else the first window's estimate.
 
-    The configured angle (carrier frame at the first tacho pulse, ARCHITECTURE) fixes which
+    The configured angle (carrier frame at the first tacho pulse, docs/architecture.md) fixes which
     planet is planet 1. Without it the planets are only known up to a cyclic shift, and the
     windows are centred where the mesh-band envelope peaks (``phase.envelope_angle_deg``),
     i.e. where the sensor hears each planet best through its local and its global (rigid
@@ -382,7 +383,8 @@ def _window_averages(
 
 def _local_evidence(win: AngleSignal, ctx: PlanetaryContext, beta: float) -> dict[str, float]:
     """``planet<k>_local_db`` (:mod:`.local_separation`); NaN for windows shorter than a
-    planet hunting period, whose tooth bins are not seen across the revolution."""
+    planet hunting period, whose tooth bins are not seen across the revolution.
+    """
     keys = [f"planet{k + 1}_local_db" for k in range(ctx.stage.n_planets)]
     if win.n_revs < planet_hunting_revs(ctx.stage):
         return dict.fromkeys(keys, float("nan"))

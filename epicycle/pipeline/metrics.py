@@ -152,8 +152,8 @@ def fm0(tsa: ArrayLike, mesh_order: int, *, sideband_step: int = 1, n_sidebands:
         Planetary adaptation: P_h sums the multiples of ``sideband_step`` within
         ``n_sidebands``·step of h·M (:func:`epicycle.pipeline.tsa.residual.regular_lines`). A ring
         sensor sees a sequentially phased set's mesh energy at the planet-pass sidebands, the
-        mesh order itself being cancelled (McFadden & Smith 1985; SPEC §2), so the carrier TSA
-        uses step N and the healthy sidebands; the default is the classical definition.
+        mesh order itself being cancelled (McFadden & Smith 1985; docs/spec.md §2), so the carrier
+        TSA uses step N and the healthy sidebands; the default is the classical definition.
     """
     from epicycle.pipeline.tsa.residual import regular_lines
 
@@ -314,7 +314,7 @@ def first_sidebands(tsa: ArrayLike, mesh_order: int, sideband_step: int = 1) -> 
 
     c is the multiple of ``sideband_step`` nearest to the mesh order (the mesh order itself for
     step 1; for a ring sensor on a sequentially phased set, the planet-pass line where the
-    mesh energy sits, SPEC §2).
+    mesh energy sits, docs/spec.md §2).
     """
     c = sideband_step * round(mesh_order / sideband_step)
     return harmonic_amplitudes(tsa, [c - sideband_step, c + sideband_step])

@@ -6,13 +6,13 @@ with phase ``φ`` (rad, referred to θ = 0 of the shaft), whatever the window �
 coherent gain is divided out (Harris 1978, "On the use of windows for harmonic analysis with
 the discrete Fourier transform", Proc. IEEE 66(1)).
 
-* :func:`order_dft` — DFT at arbitrary, non-integer orders (SPEC §5:
+* :func:`order_dft` — DFT at arbitrary, non-integer orders (docs/spec.md §5:
   a = (1/N)·Σ x(nΔθ)·cos(2π·o·nΔθ), b likewise with sin), through the chirp-z transform for
   evenly spaced orders (Rabiner, Schafer & Rader 1969).
 * :func:`order_spectrum` — FFT of whole revolutions (order resolution 1/revolutions).
 * :func:`order_map` — order spectra of successive frames of whole revolutions against rpm,
   optionally binned in rpm (Brandt 2011, *Noise and Vibration Analysis*, §12).
-* :func:`stft_map` — time–frequency map (SPEC §5: Hamming 1000 samples, 50 % overlap).
+* :func:`stft_map` — time–frequency map (docs/spec.md §5: Hamming 1000 samples, 50 % overlap).
 * :func:`order_function` — amplitude and phase of one order against rpm with
   order-proportional (frames of fixed revolutions) or constant (frames of fixed duration)
   bandwidth (Blough 2003).
@@ -276,7 +276,7 @@ def stft_map(
 ) -> StftMap:
     """Short-time Fourier transform magnitude with peak-amplitude scaling.
 
-    Defaults are the study's run-up analysis (SPEC §5: Hamming, 1000 samples, 50 % overlap);
+    Defaults are the study's run-up analysis (docs/spec.md §5: Hamming, 1000 samples, 50 % overlap);
     computed with ``scipy.signal.ShortTimeFFT`` (frames fully inside the record only).
     """
     x = np.asarray(samples, dtype=np.float64)

@@ -1,6 +1,6 @@
 """Rules: baselines, designed-PFA thresholds, decisions, sensor checks and fault identification.
 
-Public entry points (ARCHITECTURE.md / BRIEF.md)::
+Public entry points (docs/architecture.md)::
 
     from epicycle.rules import Baseline, build_baseline, load_baseline, diagnose, evaluate
     base = load_baseline("B.json")

@@ -1,6 +1,6 @@
 """Decisions on indicator series: hysteresis, k-of-n persistence, gating, latching, acknowledgement.
 
-The ObsPy trigger model (``obspy.signal.trigger.trigger_onset``; STYLE.md): a characteristic
+The ObsPy trigger model (``obspy.signal.trigger.trigger_onset``; docs/style.md): a characteristic
 function (an indicator or a fused health indicator per window) is compared with separate *on*
 and *off* levels (hysteresis), and a level is entered only when ``k`` of the last ``n`` judged
 windows exceed its on level (k-of-n persistence, the M-of-N detector of radar practice,

@@ -1,13 +1,13 @@
 """Batch diagnosis of one recording: sensor checks → indicators → rules → findings → verdict.
 
 ``diagnose(rec, cfg, baseline=None, rules=None)`` returns a :class:`Diagnosis` whose
-``to_json_dict()`` is ARCHITECTURE's Diagnosis JSON. Each rule group (component instance) is
-judged on its characteristic function — the fused health indicator, or each indicator — by the
-hysteresis / k-of-n machine of :mod:`epicycle.rules.decide` (the ObsPy trigger model),
-windows outside the rule's gates or needing a failed sensor are not judged, and the level a
-recording reached is its finding's severity. Sensor problems are findings of component
-``"sensor"`` (indicator ``"sensor:<check>:<channel>"``): they block machine alarms and never
-count as gear faults or raise the verdict.
+``to_json_dict()`` is the Diagnosis JSON of docs/architecture.md. Each rule group (component
+instance) is judged on its characteristic function — the fused health indicator, or each
+indicator — by the hysteresis / k-of-n machine of :mod:`epicycle.rules.decide` (the ObsPy
+trigger model), windows outside the rule's gates or needing a failed sensor are not judged,
+and the level a recording reached is its finding's severity. Sensor problems are findings of
+component ``"sensor"`` (indicator ``"sensor:<check>:<channel>"``): they block machine alarms
+and never count as gear faults or raise the verdict.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ class Finding:
     shaft: str | None
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The finding object of ARCHITECTURE's Diagnosis JSON."""
+        """The finding object of the Diagnosis JSON of docs/architecture.md."""
         return {
             "component": self.component,
             "planet": self.planet,
@@ -72,7 +72,7 @@ def _json_float(x: float | None) -> float | None:
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """Diagnosis of one recording (fields of ARCHITECTURE's Diagnosis JSON, plus evidence)."""
+    """Diagnosis of one recording (the Diagnosis JSON fields of docs/architecture.md + evidence)."""
 
     recording: str
     verdict: str
@@ -85,7 +85,7 @@ class Diagnosis:
     contributions: dict[str, list[tuple[str, float]]] = field(default_factory=dict)
 
     def to_json_dict(self) -> dict[str, Any]:
-        """ARCHITECTURE's Diagnosis JSON (sensor findings as component ``"sensor"``)."""
+        """The Diagnosis JSON of docs/architecture.md (sensor findings: component ``"sensor"``)."""
         sensor = [
             {
                 "component": "sensor",

@@ -267,7 +267,8 @@ def evaluate_tables(
 
 def _by_regime(outcomes: Sequence[CaseOutcome]) -> dict[str, dict[str, dict[str, float]]]:
     """Alarm rate (PD, or false alarms for ``none``) per true label and regime, with the
-    Clopper–Pearson interval and the ``hits`` count."""
+    Clopper–Pearson interval and the ``hits`` count.
+    """
     cells: dict[str, dict[str, list[int]]] = {}
     for o in outcomes:
         cell = cells.setdefault(o.truth, {}).setdefault(o.regime, [0, 0])

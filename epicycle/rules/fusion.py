@@ -31,7 +31,7 @@ Z_MAX = 37.0
 
 
 def probit_score(pfa: ArrayLike) -> NDArray[np.float64]:
-    """z = Φ⁻¹(1 − q) of modelled exceedance probabilities q (NaN stays NaN)."""
+    """Z = Φ⁻¹(1 − q) of modelled exceedance probabilities q (NaN stays NaN)."""
     q = np.clip(np.asarray(pfa, dtype=np.float64), 1e-300, 1.0)
     z = -special.ndtri(q)
     return np.asarray(np.clip(z, -Z_MAX, Z_MAX), dtype=np.float64)

@@ -37,7 +37,8 @@ from epicycle.errors import ConfigError
 @dataclass(frozen=True)
 class Evidence:
     """Evidence of one group: component, planet, score (−log10 pfa), level reached and the
-    margin of its fault-specific evidence over its own limit (z-units, NaN: none)."""
+    margin of its fault-specific evidence over its own limit (z-units, NaN: none).
+    """
 
     key: str
     component: str

@@ -12,8 +12,8 @@ classifier. Scatter over nuisance parameters is domain randomisation (Tobin et a
 limits and the classifier must hold for machines that are not exactly the model.
 
 Defect sizes (:class:`DefectModel`). When the config has ``[gearbox.geometry]``, faulty cases
-carry the study's defects in physical sizes (SPEC §3: planet spall 35 mm wide, 2 mm long along
-the profile, 2 mm deep on planet 1; sun root crack 5.7 mm at 70°; the ring spall, not in the
+carry the study's defects in physical sizes (docs/spec.md §3: planet spall 35 mm wide, 2 mm long
+along the profile, 2 mm deep on planet 1; sun root crack 5.7 mm at 70°; the ring spall, not in the
 study, takes the planet spall's sizes on a ring tooth), mapped to the LPM's stiffness drop by
 the potential-energy tooth model (:func:`epicycle.models.lpm.physical_defects.equivalent_drop`;
 Chaari, Fakhfakh & Haddar 2009) at each case's mesh force. ``severity`` scales every linear
@@ -58,7 +58,7 @@ log = logging.getLogger(__name__)
 Simulator = Callable[..., Recording]
 Extractor = Callable[[Recording, GearboxConfig], pd.DataFrame]
 
-#: Component (and planet) that carries each simulated fault (SPEC §3: planet 1 of the test set).
+#: Component (and planet) that carries each simulated fault (docs/spec.md §3: planet 1, test set).
 FAULT_COMPONENT: dict[str, tuple[str, int | None]] = {
     "none": ("none", None),
     "planet-spall": ("planet", 1),
@@ -205,7 +205,7 @@ SEVERITY_SCALING = {
 
 
 def study_defects(fault: str) -> tuple[Any, ...]:
-    """The study's physical defects of a fault name (SPEC §3), severity 1.
+    """The study's physical defects of a fault name (docs/spec.md §3), severity 1.
 
     The one table of them, ``epicycle.models.nonlinear.model.FAULTS`` (the ring spall, not in the
     study, has the planet spall's sizes on a ring tooth).
@@ -387,7 +387,7 @@ def simulate_case(
     simulate: Simulator | None = None,
     defect_model: DefectModel | None = None,
 ) -> Recording:
-    """Simulate one case (BRIEF ``simulate`` signature) and apply the sensor-gain error.
+    """Simulate one case (``epicycle.models.simulate`` signature) and apply the sensor-gain error.
 
     With a ``physical`` ``defect_model`` the case's tooth defects are passed to the simulator
     as ``defects=`` (``epicycle.models.simulate``'s explicit-defect argument).
@@ -501,7 +501,8 @@ def operating_bins(
     cfg: GearboxConfig, table: pd.DataFrame | None = None, n_speed: int = 3, n_load: int = 2
 ) -> Bins:
     """Speed × load bins: equal-width speed bins over ``[operating]``, load bins at the
-    quantiles of the simulated ``load_nm`` column (whatever torque the pipeline reports)."""
+    quantiles of the simulated ``load_nm`` column (whatever torque the pipeline reports).
+    """
     rpm: tuple[float, ...] = ()
     if cfg.operating is not None:
         op = cfg.operating

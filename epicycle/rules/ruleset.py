@@ -11,7 +11,7 @@ operating column (:data:`OPERATING_COLUMNS`) is machine-level evidence: componen
 
 Thresholds are referenced from the baseline (``"alert"``, ``"alarm"``, ``"pfa:0.05"``: the limit
 of that designed false-alarm probability) or given as numbers. Each rule has separate on and off
-levels (hysteresis) and k-of-n persistence, the ObsPy trigger model (STYLE.md): characteristic
+levels (hysteresis) and k-of-n persistence, the ObsPy trigger model (docs/style.md): characteristic
 function → on/off thresholds → voting.
 """
 

@@ -322,7 +322,8 @@ class TailModel:
 
     def threshold_interval(self, pfa: float, level: float = 0.9) -> tuple[float, float]:
         """Confidence/credible interval of the limit at ``pfa`` (original units), for
-        :attr:`effective_n` independent samples (module docstring)."""
+        :attr:`effective_n` independent samples (module docstring).
+        """
         fraction = self.effective_n / self.n
         if self.kind == "normal":
             lo, hi = self.nig.with_information(fraction).quantile_interval(pfa, level)

@@ -1,7 +1,7 @@
 """End-to-end tests of the sensor-angle convention shared by the LPM simulator and the pipeline.
 
-ARCHITECTURE: ``[[sensors]] angle_deg`` is the sensor's position on the ring, measured like the
-planet angles, in the carrier frame at the first tacho pulse of the recording; planet 1 is the
+docs/architecture.md: ``[[sensors]] angle_deg`` is the sensor's position on the ring, measured like
+the planet angles, in the carrier frame at the first tacho pulse of the recording; planet 1 is the
 first of ``planet_angles_deg``. Helpers here build configs and short simulations (cached, so the
 phase and attribution tests share them) and a carrier-angle ring-sensor signal with a known
 planet-pass phase plus an un-windowed rigid-ring line.

@@ -42,7 +42,7 @@ def test_order_dft_arbitrary_orders_match_direct_sum() -> None:
     got = order_dft(sig, [3.0, 12.5, 0.0, 7.37])
     np.testing.assert_allclose(got.amplitude[:3], [0.2, 0.7, 0.1], rtol=1e-9)
     np.testing.assert_allclose(got.phase_rad[:2], [-1.0, 0.4], atol=1e-9)
-    # the chirp-z path (evenly spaced orders) equals the SPEC §5 sum written out
+    # the chirp-z path (evenly spaced orders) equals the docs/spec.md §5 sum written out
     grid = order_dft(sig, np.arange(0.0, 20.0, 0.37))
     w = np.hanning(sig.samples.size + 1)[:-1]
     for k in (5, 17, 33):

@@ -1,7 +1,7 @@
 """Monte-Carlo runner, LPM baseline and evaluation, with a stand-in simulator.
 
 The stand-in has ``simulate()``'s signature: a mesh tone amplitude-modulated at the fault
-frequency of the faulty component (SPEC §2 kinematics) plus noise, and a tacho. The stand-in
+frequency of the faulty component (docs/spec.md §2 kinematics) plus noise, and a tacho. The stand-in
 extractor measures the envelope line at each component's fault frequency, named by the
 naming rule. This exercises the runner, the baseline, PD, the classifier and the evaluation
 without the LPM; the real LPM + pipeline run is at the end (skipped while they are missing).

@@ -148,7 +148,7 @@ def test_case_defects_are_the_tooth_model_drops(bench_config: GearboxConfig) -> 
     ref = equivalent_drop(PRESETS["study-crack"], bench_config, load_n=load_n).defect
     assert crack == ref
     assert spall == equivalent_drop(PRESETS["study-spall"], bench_config, load_n=load_n).defect
-    assert spall.planet == 0  # planet 1 of the test set (SPEC §3)
+    assert spall.planet == 0  # planet 1 of the test set (docs/spec.md §3)
     # the study's 5.7 mm crack removes about half the pair stiffness (integrated over the
     # contact) of the LPM's default sun-crack drop
     default_loss = DEFAULTS["sun-crack"][0] * DEFAULTS["sun-crack"][1]

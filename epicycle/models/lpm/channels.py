@@ -2,8 +2,8 @@
 
 From the integrated response: each ``[[sensors]]`` entry's ring tangential acceleration
 (:mod:`epicycle.models.sensor`, McFadden & Smith 1985), the ``[tacho]`` pulse channel on its
-shaft with the recording's angle origin at its first pulse edge (ARCHITECTURE), and the torque
-of the instrumented set's sun meshes.
+shaft with the recording's angle origin at its first pulse edge (docs/architecture.md), and the
+torque of the instrumented set's sun meshes.
 """
 
 from __future__ import annotations
@@ -49,9 +49,9 @@ def sensor_channels(
 ) -> list[Channel]:
     """Ring accelerometer channels (m/s²) of every configured sensor.
 
-    ``angle_deg`` is the sensor's angle in the carrier frame at the angle origin (ARCHITECTURE:
-    the first tacho pulse of the recording), where the nominal carrier angle is
-    ``origin_rad`` (:func:`angle_origin_rad`); the sensor is fixed on the ring.
+    ``angle_deg`` is the sensor's angle in the carrier frame at the angle origin
+    (docs/architecture.md: the first tacho pulse of the recording), where the nominal carrier
+    angle is ``origin_rad`` (:func:`angle_origin_rad`); the sensor is fixed on the ring.
     """
     s = model.params.sets[model.params.sensor_set]
     asm = model.assembly
@@ -92,7 +92,7 @@ def angle_origin_rad(cfg: GearboxConfig, model: Model, motion: Motion, tacho: Ch
 
     The pipeline sets carrier angle 0 at the first detected tacho edge (at the first whole
     revolution of the wheel after it for a missing-tooth wheel whose gap lies in the record;
-    :func:`epicycle.pipeline.speed.tacho.profile_from_edges`), and ARCHITECTURE measures
+    :func:`epicycle.pipeline.speed.tacho.profile_from_edges`), and docs/architecture.md measures
     ``[[sensors]] angle_deg`` from there. A record starting inside a pulse has its first edge
     one band later, so the origin is taken from the pulses actually recorded
     (:func:`~epicycle.models.sensor.first_edge_index`). 0 when the record holds no edge.

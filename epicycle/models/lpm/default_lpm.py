@@ -1,8 +1,8 @@
 """A documented default LPM for gearboxes whose users know only tooth counts.
 
 Most users can give Z_s, Z_p, Z_r and N but no masses, inertias or stiffnesses. epicycle then
-builds the model from the source study's bench (SPEC §1: Z = 16/24/65, N = 3, module 4.23 mm)
-scaled to the configured tooth counts at the study's module and face width, so that every
+builds the model from the source study's bench (docs/spec.md §1: Z = 16/24/65, N = 3, module 4.23
+mm) scaled to the configured tooth counts at the study's module and face width, so that every
 parameter keeps the physical relation to geometry that produced it:
 
 * radii: base radius r_b ∝ Z (r_b = m·Z·cos α/2 at fixed module and pressure angle) and
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from epicycle.config import GearboxConfig, LpmBody, LpmDamping, LpmMesh, LpmSection
 
-#: The study's bench (SPEC §1), test set; SI units.
+#: The study's bench (docs/spec.md §1), test set; SI units.
 STUDY_TEETH = {"sun": 16, "planet": 24, "ring": 65}
 #: Base radii (carrier: planet-centre radius) from the study's tabulated diameters, m.
 STUDY_RADII_M = {"sun": 0.0307, "planet": 0.04605, "ring": 0.1247, "carrier": 0.0864}

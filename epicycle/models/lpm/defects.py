@@ -1,4 +1,4 @@
-"""Local tooth defects as mesh-stiffness drops while the damaged tooth is in contact (SPEC §3).
+"""Local tooth defects: mesh-stiffness drops while the damaged tooth meshes (docs/spec.md §3).
 
 A defect removes the fraction ``drop_fraction`` of the damaged pair's stiffness over the part
 ``extent_fraction`` of its path of contact (centred on the path, where spalls start near the

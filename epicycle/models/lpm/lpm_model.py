@@ -70,12 +70,12 @@ class Motion:
 
     @cached_property
     def carrier_cos(self) -> FloatArray:
-        """cos of the carrier angle (gravity load and stiffness modulation)."""
+        """Cos of the carrier angle (gravity load and stiffness modulation)."""
         return np.asarray(np.cos(self.carrier_rad), dtype=np.float64)
 
     @cached_property
     def carrier_sin(self) -> FloatArray:
-        """sin of the carrier angle."""
+        """Sin of the carrier angle."""
         return np.asarray(np.sin(self.carrier_rad), dtype=np.float64)
 
     def after(self, n: int) -> Motion:

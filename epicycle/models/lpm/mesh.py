@@ -17,8 +17,8 @@ gears", J. Mech. Des. 126; Kahraman 1994, J. Mech. Des. 116):
 
 Load dependence (both laws): the mean is a series combination of a load-independent tooth
 stiffness and the tangent Hertz stiffness of the line contact δ_h = 4.05e-5·F^0.925/l^0.85
-(F in N, l in mm, δ in mm; SPEC §3), calibrated so that k̄(F_ref) equals the configured value;
-the contact ratio grows by the extended contact of the loaded teeth, Δε = 2·√(2ρδ)/p_b, with
+(F in N, l in mm, δ in mm; docs/spec.md §3), calibrated so that k̄(F_ref) equals the configured
+value; the contact ratio grows by the extended contact of the loaded teeth, Δε = 2·√(2ρδ)/p_b, with
 δ = F/k̄ the static mesh deflection and ρ the relative profile curvature radius at the pitch
 point (Kasuba & Evans 1981, "An extended model for determining dynamic loads in spur gearing",
 J. Mech. Des. 103).
@@ -43,7 +43,7 @@ from epicycle.models.lpm.params import ModelParams, SetParams
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 
-#: Hertz line-contact law of SPEC §3: δ[mm] = C·F[N]^E / l[mm]^L.
+#: Hertz line-contact law of docs/spec.md §3: δ[mm] = C·F[N]^E / l[mm]^L.
 HERTZ_C, HERTZ_E, HERTZ_L = 4.05e-5, 0.925, 0.85
 #: Largest share of the mean mesh compliance attributed to Hertz contact.
 MAX_HERTZ_SHARE = 0.5
@@ -302,8 +302,8 @@ def mesh_shifts(params: ModelParams, meshes: tuple[MeshInfo, ...], facts: MeshFa
     c is the mesh cycle count Z_s·(θ_s − θ_c)/2π = Z_r·(θ_c − θ_r)/2π. The sun tooth passes the
     pitch point of planet n at c − Z_s·α_n/2π ∈ ℤ, the ring tooth at c + Z_r·α_n/2π − Z_p/2 ∈ ℤ
     (the planet's two pitch points are Z_p/2 planet pitches apart), so the ring–planet phase of
-    planet n is Z_r·α_n/2π and the sun–planet one −Z_s·α_n/2π (SPEC §3; Parker & Lin 2004), and
-    a pair enters contact ``approach`` cycles before its pitch-point passage.
+    planet n is Z_r·α_n/2π and the sun–planet one −Z_s·α_n/2π (docs/spec.md §3; Parker & Lin 2004),
+    and a pair enters contact ``approach`` cycles before its pitch-point passage.
     """
     out = np.zeros(len(meshes))
     for j, m in enumerate(meshes):
@@ -374,7 +374,8 @@ def _square_wave_rows(
     out: FloatArray,
 ) -> None:
     """Square-wave stiffness of every spring column on the grid (one pass, see
-    :func:`square_wave_grid`): box-averaged law, load-level interpolation, defects, gravity."""
+    :func:`square_wave_grid`): box-averaged law, load-level interpolation, defects, gravity.
+    """
     n_mesh = shifts.shape[0]
     varying = level.shape[0] > 0
     k = np.empty(n_mesh)

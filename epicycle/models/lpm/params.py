@@ -1,7 +1,7 @@
 """Config → SI parameter objects of the lumped-parameter model (LPM).
 
-The ``[lpm]`` section (``epicycle.config.LpmSection``) holds the study's table (SPEC §1); this
-module resolves it into frozen, fully populated parameter objects, one :class:`SetParams` per
+The ``[lpm]`` section (``epicycle.config.LpmSection``) holds the study's table (docs/spec.md §1);
+this module resolves it into frozen, fully populated parameter objects, one :class:`SetParams` per
 planetary set (one for a single set, two — ``reaction`` and ``test`` — for the back-to-back
 bench of ``[lpm.bench]``). A config without ``[lpm]`` gets the documented default model of
 :mod:`epicycle.models.lpm.default_lpm` (the study's bench scaled to the tooth counts).

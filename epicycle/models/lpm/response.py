@@ -1,4 +1,4 @@
-"""The elastic response of a built LPM along its nominal motion (Newmark, SPEC §3).
+"""The elastic response of a built LPM along its nominal motion (Newmark, docs/spec.md §3).
 
 The system matrices with Rayleigh damping from two target modal ratios (Chopra 2012, §11.4) and
 the optional gyroscopic/centripetal terms at the mean carrier speed, the static load shape, the

@@ -7,7 +7,7 @@ mesh position x_j = c(t) + s_j (c: mesh cycles of the nominal rotation, s_j: Par
 phasing) and its load. Loads enter as external torques (static load path through the meshes,
 see :func:`static_load_shape`), the weight of every body as a force rotating at −Ω_c in the
 carrier frame, the carrier weight also as the study's mesh-stiffness modulation at f_c
-(:func:`carrier_gravity_factor`, the carrier-order sidebands of SPEC §6), and speed changes
+(:func:`carrier_gravity_factor`, the carrier-order sidebands of docs/spec.md §6), and speed changes
 as the input torque that accelerates the rigid-body motion.
 Damping is Rayleigh from the two target ratios of ``[lpm.damping]``; the optional gyroscopic
 and centripetal terms use the mean carrier speed. The integration starts from the static

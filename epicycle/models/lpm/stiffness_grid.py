@@ -3,7 +3,7 @@
 Each mesh's law (square wave, Fourier series or a plug-in :class:`~epicycle.models.lpm.mesh.
 MeshStiffness`) evaluated at its mesh position x_j = c(t) + s_j, averaged over the step,
 interpolated in load, reduced by the tooth defects while the damaged pair meshes and modulated
-by the carrier weight (SPEC §3; Parker & Lin 2004, J. Mech. Des. 126; Chaari et al. 2009,
+by the carrier weight (docs/spec.md §3; Parker & Lin 2004, J. Mech. Des. 126; Chaari et al. 2009,
 Eur. J. Mech. A 28 for defects as stiffness changes).
 """
 
@@ -85,9 +85,9 @@ def _law_at_loads(
 def carrier_gravity_factor(model: Model, motion: Motion) -> FloatArray:
     """1 + ε_g·cos θ_c with ε_g = m_c·g/(N·F_m): the carrier weight modulates every mesh.
 
-    The study's form (SPEC §3, "carrier gravity modulates mesh stiffness at f_c"): a function
-    of the carrier angle common to all planets, hence lines at every carrier order; relative to
-    the mesh load, so it is strongest at light load (the study's 100 N·m case).
+    The study's form (docs/spec.md §3, "carrier gravity modulates mesh stiffness at f_c"): a
+    function of the carrier angle common to all planets, hence lines at every carrier order;
+    relative to the mesh load, so it is strongest at light load (the study's 100 N·m case).
     """
     s = model.params.sets[model.params.sensor_set]
     weight = s.carrier.mass_kg * STANDARD_GRAVITY_M_PER_S2

@@ -1,4 +1,4 @@
-"""Non-linear torsional model of a planetary set or of the back-to-back bench (SPEC §3).
+"""Non-linear torsional model of a planetary set or of the back-to-back bench (docs/spec.md §3).
 
 Degrees of freedom: rotations (rad) of carrier, ring, sun and the N planets of each set — 3 + N
 for one set, 12 for the bench (reaction set, then test set). The suns share the sun shaft and
@@ -470,7 +470,7 @@ def _defects(fault: str, defect: Defect | None) -> tuple[Defect, ...]:
 
 
 def _hann_windows(model: TorsionalModel, carrier_rad: FloatArray, sensor_deg: float) -> FloatArray:
-    """Per test-set planet, a Hann lobe of width 2π/N centred on the sensor (SPEC §3)."""
+    """Per test-set planet, a Hann lobe of width 2π/N centred on the sensor (docs/spec.md §3)."""
     angles = [m.planet_angle_rad for m in model.meshes if m.set_name == "test"][::2]
     n = len(angles)
     out = np.zeros((carrier_rad.size, n))
@@ -589,6 +589,8 @@ def simulate_nonlinear(
         Length and sample rate; the integration step is 1/fs_hz.
     seed, noise_snr_db : int or None, float or None
         Optional white measurement noise on the accelerations at this SNR (dB).
+    options : NonlinearOptions, optional
+        Integration options (tolerances, tabulated laws, tangent reuse; defaults otherwise).
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""Asynchronous motor for electro-mechanical run-ups (SPEC §3, ``[lpm.motor]``).
+"""Asynchronous motor for electro-mechanical run-ups (docs/spec.md §3, ``[lpm.motor]``).
 
 Rigid drive line: J·dΩ/dt = T_m(Ω) − r·T_load(Ω), T_load = h·Ω², slip s = (Ω_s − Ω)/Ω_s, r the
 reflection ratio of the driven path (the study writes Z_r/Z_p; here it is a parameter).
@@ -117,7 +117,7 @@ class Motor:
         return self.torque_at_slip(slip)
 
     def rated_load_coefficient(self) -> float:
-        """h with h·Ω_rated² = rated torque (a fan-type load through the rated point)."""
+        """H with h·Ω_rated² = rated torque (a fan-type load through the rated point)."""
         return self.rated_torque_nm / (self.synchronous_rad_s * (1.0 - self.rated_slip)) ** 2
 
 
@@ -184,7 +184,7 @@ def run_up(
     fs_hz: float,
     load_ratio: float = 1.0,
 ) -> RunUp:
-    """Direct-on-line run-up from rest: J·dΩ/dt = T_m(Ω) − r·h·Ω² (SPEC §3).
+    """Direct-on-line run-up from rest: J·dΩ/dt = T_m(Ω) − r·h·Ω² (docs/spec.md §3).
 
     Integrated with scipy's adaptive RK45 (rtol 1e-9) and sampled at ``fs_hz``. ``inertia_kgm2``
     is the total inertia reflected to the motor shaft (rotor included by the caller).
@@ -252,7 +252,7 @@ def scenario_drive(
     inertia_kgm2: float | None = None,
     motor: Motor | None = None,
 ) -> Drive:
-    """Input rotation and load vs time for a regime (SPEC §4).
+    """Input rotation and load vs time for a regime (docs/spec.md §4).
 
     stationary: constant speed; run-up / run-down: linear ramp 0 ↔ ``speed_rpm`` over the
     duration (inverter ramps); variable-load: load·(1 + 0.5·sin 2πt), 1 s period (masses added

@@ -1,4 +1,4 @@
-"""The torsional model's structure: inertias, shaft and ground springs, meshes (SPEC §3).
+"""The torsional model's structure: inertias, shaft and ground springs, meshes (docs/spec.md §3).
 
 Degrees of freedom: rotations (rad) of carrier, ring, sun and the N planets of each set — 3 + N
 for one set, 12 for the bench (reaction set, then test set). The suns share the sun shaft and

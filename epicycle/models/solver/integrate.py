@@ -92,7 +92,8 @@ def modal_form(
     M: FloatArray, C: FloatArray, K0: FloatArray, tol: float = 1e-9
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     """(Φ, λ, c) with ΦᵀMΦ = I, ΦᵀK0Φ = diag λ, ΦᵀCΦ = diag c, or ``None`` if C does not
-    diagonalise (non-classical damping, gyroscopic terms) or K0 is not symmetric."""
+    diagonalise (non-classical damping, gyroscopic terms) or K0 is not symmetric.
+    """
     if not np.allclose(K0, K0.T, rtol=0, atol=tol * np.abs(K0).max()):
         return None
     lam, phi = scipy.linalg.eigh(K0, M)
@@ -193,6 +194,15 @@ def newmark(
         times (s,) → gains (len, s); or the gains at t = 0, dt, …, n_steps·dt.
     disp_outputs, acc_outputs : ndarray (p, n), (r, n)
         Output rows applied to q and q̈.
+    block_steps : int
+        Steps per call of the compiled kernel (callbacks are evaluated per block).
+    use_compiled : bool
+        Use the numba kernel when available (False: the numpy step loop, the reference).
+
+    Returns
+    -------
+    Response
+        The outputs at every step.
 
     Raises
     ------

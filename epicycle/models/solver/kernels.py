@@ -77,7 +77,7 @@ def _woodbury_python(
 
 
 def _matvec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
-    """out = A·x (explicit loops, for the compiled kernels)."""
+    """Out = A·x (explicit loops, for the compiled kernels)."""
     for i in range(A.shape[0]):
         acc = 0.0
         for j in range(A.shape[1]):
@@ -94,7 +94,7 @@ def _woodbury_correct(
     r: FloatArray,
     B: FloatArray,
 ) -> None:
-    """y ← y − Z·D·c with (I + S·D)·c = Vᵀy, D = diag(d) (the Woodbury step, in place)."""
+    """Y ← y − Z·D·c with (I + S·D)·c = Vᵀy, D = diag(d) (the Woodbury step, in place)."""
     m = Vt.shape[0]
     _matvec(Vt, y, r)
     for i in range(m):
@@ -216,7 +216,8 @@ def _modal_coefficients(
     inv_a: FloatArray, damp: FloatArray, AF: FloatArray, dt: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Per-mode predictor factors A⁻¹(a0 + a1·c), A⁻¹(a2 + a4·c), A⁻¹(a3 + a5·c) and the load
-    shapes A⁻¹ΦᵀF transposed (s × n), in fresh arrays (LLVM then knows they alias nothing)."""
+    shapes A⁻¹ΦᵀF transposed (s × n), in fresh arrays (LLVM then knows they alias nothing).
+    """
     a0, a1, a2 = 1.0 / (BETA * dt * dt), GAMMA / (BETA * dt), 1.0 / (BETA * dt)
     a3, a4, a5 = 1.0 / (2.0 * BETA) - 1.0, GAMMA / BETA - 1.0, dt * (GAMMA / (2.0 * BETA) - 1.0)
     n, ns = AF.shape[0], AF.shape[1]
@@ -242,7 +243,7 @@ def _modal_predictor(
     G: FloatArray,
     k: int,
 ) -> None:
-    """y = A⁻¹b of modal step k (A, M = I and C diagonal): c_q·q + c_v·v + c_a·a + Σ_s g_s·f_s.
+    """Y = A⁻¹b of modal step k (A, M = I and C diagonal): c_q·q + c_v·v + c_a·a + Σ_s g_s·f_s.
 
     The loops run along the modes, so they vectorise (see :func:`_modal_coefficients`).
     """
@@ -258,7 +259,7 @@ def _modal_predictor(
 def _modal_correct(
     y: FloatArray, w: FloatArray, d: FloatArray, t: int, Zt: FloatArray, e: FloatArray
 ) -> None:
-    """y ← y − Z·e with e = D·c (c = ``w``, solved by :func:`_ldl_apply`; batch slot t)."""
+    """Y ← y − Z·e with e = D·c (c = ``w``, solved by :func:`_ldl_apply`; batch slot t)."""
     for j in range(w.shape[0]):
         ej = w[j] * d[j, t]
         e[j] = ej

@@ -171,7 +171,7 @@ class ToothBreakage:
 
 Defect = RootCrack | Spall | ToothBreakage
 
-#: The study's defects (SPEC §3): planet spall 35 × 2 × 2 mm, sun root crack 5.7 mm at 70°.
+#: The study's defects (docs/spec.md §3): planet spall 35 × 2 × 2 mm, sun root crack 5.7 mm at 70°.
 PRESETS: dict[str, Defect] = {
     "study-spall": Spall(width_m=0.035, length_m=0.002, depth_m=0.002, gear="planet"),
     "study-crack": RootCrack(length_m=0.0057, angle_deg=70.0, gear="sun"),
@@ -318,7 +318,7 @@ def parse_defect(text: str) -> Defect:
 
     Syntax (sizes in mm, angles in degrees; ``gear`` is ``sun``, ``planet`` or ``ring``)::
 
-        study-spall | study-crack                                   presets (SPEC §3)
+        study-spall | study-crack                                   presets (docs/spec.md §3)
         crack:length_mm=5.7,angle_deg=70[,gear=sun]
         spall:width_mm=35,length_mm=2,depth_mm=2[,centre_mm=R][,gear=planet]
         breakage:fraction=0.5[,gear=sun]

@@ -12,8 +12,8 @@ thickness e and distance d from the load to the slice's root-side edge (exact pe
     compression Σ sin²α₁·e / (E′·A),    E′ = E(1−ν)/((1+ν)(1−2ν)) (plane strain)
 
 with I = W·t³/12, A = W·t, t the slice thickness (both flanks). The bending term keeps the
-radial force's moment (h_P sin α₁, Yang & Lin; Tian); dropping it gives Chaari's form in SPEC §3.
-The fillet foundation follows Sainsot, Velex & Duverger (2004), J. Mech. Des. 126::
+radial force's moment (h_P sin α₁, Yang & Lin; Tian); dropping it gives Chaari's form in
+docs/spec.md §3. The fillet foundation follows Sainsot, Velex & Duverger (2004), J. Mech. Des. 126::
 
     fillet  cos²α₁/(W·E)·[L*(u_f/S_f)² + M*(u_f/S_f) + P*(1 + Q*·tan²α₁)]
 
@@ -48,7 +48,7 @@ from epicycle.models.tooth.hertz import palmgren_coefficient, share_load
 
 FloatArray = NDArray[np.float64]
 
-#: Sainsot et al. (2004) coefficients (A, B, C, D, E, F) of L*, M*, P*, Q* (SPEC §3).
+#: Sainsot et al. (2004) coefficients (A, B, C, D, E, F) of L*, M*, P*, Q* (docs/spec.md §3).
 SAINSOT = np.array(
     [
         [-5.574e-5, -1.9986e-3, -2.3015e-4, 4.7702e-3, 0.0271, 6.8045],

@@ -158,7 +158,8 @@ def detect_edges(
 def _level_subset(x: FloatArray) -> FloatArray:
     """Samples the automatic levels are taken from: every 8th sample, or on long records
     2^16 samples in 64 evenly spread contiguous blocks (contiguous, so that a pulse period
-    commensurate with a stride cannot hide one of the two levels)."""
+    commensurate with a stride cannot hide one of the two levels).
+    """
     if x.size <= _LEVEL_STRIDE * _LEVEL_SUBSET:
         return x[::_LEVEL_STRIDE] if x.size > 64 * _LEVEL_STRIDE else x
     block = _LEVEL_SUBSET // 64

@@ -236,7 +236,8 @@ def _checked(
 ) -> SpeedProfile:
     """The profile with the quality of its :func:`order_check`; rescaled (and refined again)
     when another ratio explains the lines better, the rescaled speed stays within
-    ``range_hz`` (rev/s, ± the band margin) and the rescaled profile checks better."""
+    ``range_hz`` (rev/s, ± the band margin) and the rescaled profile checks better.
+    """
     check = order_check(ch, profile, o, w)
     if check.best_ratio != 1.0 and _within(profile, check.best_ratio, range_hz):
         # the whole path may sit on a wrong ratio (e.g. 4/3): rescale, refine, keep if better
@@ -368,7 +369,8 @@ def order_check(
 def _confirmed_fraction(x: FloatArray, spr: int, orders: FloatArray, top: float) -> float:
     """Fraction of :data:`SEGMENTS` equal parts of the resampled record in which at least
     min(:data:`~epicycle.pipeline.speed.tacholess_ridge.SEEN_LINES`, comb size) comb lines are
-    seen at their orders (1.0 when the parts would hold fewer than 4 revolutions)."""
+    seen at their orders (1.0 when the parts would hold fewer than 4 revolutions).
+    """
     revs = x.size // spr // SEGMENTS
     if revs < 4:
         return 1.0
@@ -387,7 +389,8 @@ def _confirmed_fraction(x: FloatArray, spr: int, orders: FloatArray, top: float)
 
 def _sharpness(axis: FloatArray, amplitude: FloatArray, seen: FloatArray) -> float:
     """Median over lines of the power within ±2 bins over the power within ±:data:`SHARP_BAND`
-    orders (narrower than the usual sideband spacings); 0 without lines."""
+    orders (narrower than the usual sideband spacings); 0 without lines.
+    """
     if seen.size == 0:
         return 0.0
     power = amplitude**2
@@ -402,7 +405,8 @@ def _sharpness(axis: FloatArray, amplitude: FloatArray, seen: FloatArray) -> flo
 
 def _with_weak_flags(profile: SpeedProfile, track: SpeedTrack) -> SpeedProfile:
     """The profile with ``pulse_flags`` = 1 at knots nearest to a weak ridge frame
-    (:attr:`SpeedTrack.weak`: the speed there is interpolated, not measured)."""
+    (:attr:`SpeedTrack.weak`: the speed there is interpolated, not measured).
+    """
     position = np.interp(profile.times_s, track.time_s, np.arange(track.time_s.size))
     frame = np.rint(position).astype(np.int64)
     return SpeedProfile(
@@ -519,7 +523,8 @@ def _corrected_profile(
     profile: SpeedProfile, times_s: FloatArray, angle_rev: FloatArray, delta: FloatArray, spr: int
 ) -> SpeedProfile:
     """Knots every 1/16 rev of the corrected angle; outside the resampled span (the partial
-    first and last revolution) the previous profile, shifted by the end corrections."""
+    first and last revolution) the previous profile, shifted by the end corrections.
+    """
     step = max(1, spr // 16)
     knots_t, knots_a = times_s[::step], angle_rev[::step]
     gap = knots_t[1] - knots_t[0] if knots_t.size > 1 else 0.0

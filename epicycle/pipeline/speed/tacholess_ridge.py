@@ -140,7 +140,8 @@ class SpeedTrack:
     def detection(self) -> float:
         """Mean path z-score mapped linearly from :data:`DETECTION_Z` to [0, 1], times the
         median number of comb lines seen per frame over :data:`SEEN_LINES` (or the comb size
-        if smaller; at most 1)."""
+        if smaller; at most 1).
+        """
         lo, hi = DETECTION_Z
         z_part = float(np.clip((self.score_z - lo) / (hi - lo), 0.0, 1.0))
         seen = float(np.median(self.lines_seen)) if self.lines_seen.size else 0.0
@@ -149,14 +150,16 @@ class SpeedTrack:
     @property
     def uniqueness(self) -> float:
         """Order-identity uniqueness in [0, 1]: the smaller of the global ratio margin and the
-        mean block margin, each relative to :data:`FULL_MARGIN`."""
+        mean block margin, each relative to :data:`FULL_MARGIN`.
+        """
         local = float(np.mean(np.clip(self.block_margin / FULL_MARGIN, 0.0, 1.0)))
         return min(float(np.clip(self.margin / FULL_MARGIN, 0.0, 1.0)), local)
 
     @property
     def weak(self) -> NDArray[np.bool_]:
         """Frames whose path z-score is below the lower end of :data:`DETECTION_Z` or that
-        see no comb line: the speed there is interpolated by the ridge, not measured."""
+        see no comb line: the speed there is interpolated by the ridge, not measured.
+        """
         return (self.path_z < DETECTION_Z[0]) | (self.lines_seen < 1)
 
     @property
@@ -167,7 +170,8 @@ class SpeedTrack:
     @property
     def confidence(self) -> float:
         """Detection × uniqueness × coverage: low on noise, when another ratio scores nearly
-        as well, and when part of the record is not measured."""
+        as well, and when part of the record is not measured.
+        """
         return self.detection * self.uniqueness * self.coverage
 
 
@@ -249,7 +253,8 @@ def track_speed(
 
 def _ridge(z: FloatArray, grid: FloatArray, hop_s: float) -> tuple[NDArray[np.int_], FloatArray]:
     """Viterbi path (grid indices) and its speed (rev/s): parabolic sub-grid interpolation and
-    a running median, which drops single-frame excursions and keeps ramps (Tukey 1977)."""
+    a running median, which drops single-frame excursions and keeps ramps (Tukey 1977).
+    """
     step = math.log(grid[1] / grid[0])
     max_jump = max(1, math.ceil(MAX_RATE_PER_S * hop_s / step))
     path = _coarse_to_fine_path(z, max_jump, RATE_SCALE_PER_S * hop_s / step)
@@ -296,7 +301,8 @@ def comb_score(
 ) -> NDArray[np.float32]:
     """Comb score (frames × grid): Σ w_k·E(o_k·f) − :data:`SUBHARMONIC_WEIGHT`·Σ w_k·E⁺(o_k·f/2)
     over the half orders that are no kinematic order (module docstring, step 3; E⁺ = max(E, 0):
-    only a line between the teeth counts against a candidate)."""
+    only a line between the teeth counts against a candidate).
+    """
     n_bins = evidence.shape[1]
     # bins × frames: each tooth gathers whole contiguous rows (≈ 2.5× faster than columns)
     ev_t = np.ascontiguousarray(evidence.T)
@@ -369,7 +375,8 @@ def main_lobe(p: FloatArray, centre: int, min_half: int) -> tuple[int, int]:
     """Index range of the main lobe of ``p`` around ``centre``: twice the distance at which
     ``p`` first falls below half its height over the median (a Hann-like lobe is zero at
     about twice its half-height half-width), at least ``min_half``; small wiggles on the
-    lobe's flank do not end it."""
+    lobe's flank do not end it.
+    """
     level = float(np.median(p))
     half_height = level + 0.5 * (p[centre] - level)
     below = p < half_height
@@ -472,7 +479,8 @@ def _decimate_to_band(x: FloatArray, fs_hz: float, top_hz: float) -> tuple[Float
 def _coarse_to_fine_path(score: FloatArray, max_jump: int, scale: float) -> NDArray[np.int_]:
     """Viterbi on a max-pooled grid (≤ :data:`COARSE_JUMPS` cells per largest jump; penalty
     :data:`JUMP_PENALTY`·(jump/``scale``)², in fine cells), then the best fine cell within ±1
-    coarse cell of the coarse path."""
+    coarse cell of the coarse path.
+    """
     pool = max(1, math.ceil(max_jump / COARSE_JUMPS))
     n_frames, n = score.shape
     cells = math.ceil(n / pool)

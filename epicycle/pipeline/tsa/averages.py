@@ -441,7 +441,7 @@ def sideband_pass_phase(tsa: SyncAverage, stage: PlanetaryStage) -> SidebandPhas
     carrier frame reaches a fixed sensor at carrier order h·M ± 1), and its dynamic phase,
     which depends on load and speed, biases the envelope. Those lines are left out; β
     maximises S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|², which assumes W_q > 0 for |q| < 2N
-    (the main lobe of a smooth window no wider than the planet spacing, e.g. SPEC §3's Hann
+    (the main lobe of a smooth window no wider than the planet spacing, e.g. docs/spec.md §3's Hann
     lobe). ``None`` when the planets are not equally spaced or no line is available.
     """
     if not _equally_spaced(stage):
@@ -548,7 +548,7 @@ class SeparationSettings:
     """Window settings of the planet separation (McFadden 1994; Forrester 1996).
 
     ``width_rev`` is the window length in carrier revolutions (default
-    :func:`default_width_rev`: 1/N, the planet-pass lobe of SPEC §3, unless the tooth counts
+    :func:`default_width_rev`: 1/N, the planet-pass lobe of docs/spec.md §3, unless the tooth counts
     need more); ``samples_per_tooth`` is Q (default from the signal).
     """
 
@@ -617,7 +617,8 @@ def _pass_samples(
 
 def _bin_offset(stage: PlanetaryStage, bins_per_rev: int, alpha_rad: float) -> int:
     """round(bins_per_rev·α_1/2π) + round(bins_per_rev·(α_n − α_1)/2π): planet-to-planet
-    offsets are rounded on their own so that a common fractional part cannot flip them."""
+    offsets are rounded on their own so that a common fractional part cannot flip them.
+    """
     first = stage.planet_angles_rad[0]
     rel = (alpha_rad - first) / (2 * math.pi)
     return round(bins_per_rev * first / (2 * math.pi)) + round(bins_per_rev * rel)

@@ -145,7 +145,7 @@ def _cell_cholesky(g: FloatArray, rcond: float, low: FloatArray) -> bool:
 
 
 def _cell_substitute(low: FloatArray, b: FloatArray, y: FloatArray, x: FloatArray) -> None:
-    """x = (L Lᵀ)⁻¹ b by forward and back substitution (``y`` is scratch)."""
+    """X = (L Lᵀ)⁻¹ b by forward and back substitution (``y`` is scratch)."""
     p = b.shape[0]
     for i in range(p):
         v = b[i]

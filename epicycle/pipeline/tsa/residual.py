@@ -11,8 +11,8 @@ vibration", MSSP 1(2); Zakrajsek, Townsend & Decker 1993, NASA TM-105950; Lebold
 
 For a planetary carrier average seen by a ring sensor, the healthy meshing pattern itself is a
 family of planet-pass lines: the multiples of N within a few N of each mesh harmonic h·M
-(SPEC §2; :func:`epicycle.kinematics.ring_sensor_lines`): with ``sideband_step`` = N, the lines
-within ``n_regular_sidebands``·N are treated as part of the mesh harmonics (removed from the
+(docs/spec.md §2; :func:`epicycle.kinematics.ring_sensor_lines`): with ``sideband_step`` = N, the
+lines within ``n_regular_sidebands``·N are treated as part of the mesh harmonics (removed from the
 residual), and the difference signal removes the next line on each side. For a gear's own
 average (planet, sun, fixed-axis) ``sideband_step`` = 1 and ``n_regular_sidebands`` = 0 give
 the classical definitions. Removal is exact (FFT bins of one period). The mean is always
@@ -68,7 +68,7 @@ def regular_lines(mesh_order: int, step: int, n_sidebands: int, n_bins: int) -> 
 
     With step 1 these are the mesh harmonics h·M and their ±1 … ±n sidebands; with step N
     the planet-pass lines that survive the planet summation of an equally spaced set near
-    each mesh harmonic (SPEC §2: components only at multiples of N).
+    each mesh harmonic (docs/spec.md §2: components only at multiples of N).
     """
     half = n_sidebands * step
     harmonics = np.arange(mesh_order, n_bins + half, mesh_order)

@@ -25,7 +25,8 @@ MIN_WINDOW_REVS = 16
 
 def planet_hunting_revs(stage: PlanetaryStage) -> int:
     """Carrier revolutions until every planet tooth has met the fixed member at the pass
-    centre: Z_p/gcd(M, Z_p)."""
+    centre: Z_p/gcd(M, Z_p).
+    """
     return stage.planet_teeth // math.gcd(mesh_per_carrier_rev(stage), stage.planet_teeth)
 
 

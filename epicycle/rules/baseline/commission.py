@@ -55,6 +55,21 @@ def commission(
         The LPM baseline; ``None`` (generic mode) learns from the data alone.
     prior_strength : float
         ν0, the number of machine windows the prior is worth.
+    rules : RuleSet, optional
+        Which indicators feed which HI (generic mode; with a prior its HIs are kept).
+    recordings : sequence of str
+        The commissioning recordings, kept in the provenance.
+    config_hash : str, optional
+        Hash of the gearbox config the recordings belong to (generic mode provenance).
+    pfa_alert, pfa_alarm : float
+        Designed false-alarm probabilities per window (generic mode; else the prior's).
+    extractor : Mapping, optional
+        How the indicators were computed (generic mode: settings and reference spectra).
+
+    Returns
+    -------
+    Baseline
+        The commissioned baseline.
     """
     if prior is None:
         prov = _provenance("commissioned", recordings=tuple(recordings), config_hash=config_hash)

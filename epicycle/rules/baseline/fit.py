@@ -151,6 +151,15 @@ def build_baseline(
         has operating covariates and enough windows. Off by default: on the LPM Monte-Carlo
         it raised detection but also the observed false-alarm rate of fresh cases above the
         design (heteroscedastic residuals), see the rules issue report.
+    provenance : Provenance, optional
+        Where the healthy table came from (default: ``kind="lpm"`` with this version).
+    extractor : Mapping, optional
+        How the indicators were computed (stored for diagnosis, :mod:`epicycle.rules.extract`).
+
+    Returns
+    -------
+    Baseline
+        The fitted baseline (JSON document, :mod:`epicycle.rules.baseline.schema`).
     """
     bins = bins or Bins()
     names = indicator_columns(healthy)

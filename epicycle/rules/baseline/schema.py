@@ -311,7 +311,8 @@ class Baseline(_Doc):
     def exceedance_z(self, table: pd.DataFrame, names: Sequence[str]) -> NDArray[np.float64]:
         """One-sided probit scores Φ⁻¹(1 − q) of each window's modelled healthy exceedance
         probability q (rows × names), through each indicator's bin model
-        (:func:`~epicycle.rules.fusion.probit_score`)."""
+        (:func:`~epicycle.rules.fusion.probit_score`).
+        """
         keys = self.bins.keys_of(table)
         prepared = self.prepare(table)
         out = np.full((len(table), len(names)), np.nan)

@@ -198,7 +198,7 @@ def test_variable_load_steps_show_in_torque(bench_config: Any) -> None:
     sun = 300.0 * 16 / 65
     assert first == pytest.approx(1.5 * sun, rel=0.05)
     assert second == pytest.approx(0.5 * sun, rel=0.1)
-    # amplitude modulation of the vibration at the load period (SPEC §6)
+    # amplitude modulation of the vibration at the load period (docs/spec.md §6)
     acc = rec["acc_ring"].samples
     assert np.std(acc[n // 8 : 3 * n // 8]) > 2.0 * np.std(acc[5 * n // 8 : 7 * n // 8])
 
@@ -285,7 +285,7 @@ def test_gyroscopic_option_is_small_at_bench_speed() -> None:
     gyro = simulate(lpm_config(extra_lpm={"gyroscopic": True}), duration_s=0.3, speed_rpm=RPM)
     x, y = plain["acc_ring"].samples, gyro["acc_ring"].samples
     rel = np.std(y - x) / np.std(x)
-    assert 0.0 < rel < 0.05  # "negligible at bench speeds" (SPEC §3), but present
+    assert 0.0 < rel < 0.05  # "negligible at bench speeds" (docs/spec.md §3), but present
 
 
 def test_a_plugged_in_stiffness_law_is_used(bench_config: Any) -> None:
