@@ -248,7 +248,8 @@ class LpmSection(_Section):
     dof: Literal["planar", "3d", "torsional"] = "planar"
     #: How the rotational entries are read: "physical" (tilting/torsional stiffness in N·m/rad
     #: on angles, inertia polar) or "study" (the source study's matrices: those entries act on
-    #: ρ = r·angle, i.e. are N/m, and the tabulated inertia is diametral, polar = 2·I; SPEC §3).
+    #: ρ = r·angle, i.e. are N/m, and the tabulated inertia is diametral, polar = 2·I;
+    #: docs/spec.md §3).
     convention: Literal["physical", "study"] = "physical"
     mesh: LpmMesh
     sun: LpmBody

@@ -2,7 +2,7 @@
 
 Targets come from a CSV of measured modes (columns ``frequency_hz``, optional
 ``damping_ratio`` as a fraction and ``type`` R/T/P) or from the JSON of ``epicycle identify``
-(ARCHITECTURE.md; a mode may carry ``"type"``, and its ``shape`` maps names to ``[re, im]``).
+(docs/architecture.md; a mode may carry ``"type"``, and its ``shape`` maps names to ``[re, im]``).
 
 Pairing (:func:`pair_modes`) is a linear assignment (``scipy.optimize.linear_sum_assignment``,
 Kuhn–Munkres) that never pairs modes of different declared types. When the targets carry

@@ -242,7 +242,7 @@ def study_reading(body: BodyParams) -> BodyParams:
 
     Its rotational entries act on ρ = r·angle, so a tabulated k [N/m on ρ] is k·r² N·m/rad
     on the angle; its mass block diag(m, m, m, I/r², I/r², 2I/r²) makes the tabulated I the
-    diametral inertia (the tilts' inertia) and 2·I the polar one (SPEC §3).
+    diametral inertia (the tilts' inertia) and 2·I the polar one (docs/spec.md §3).
     """
     r2 = body.radius_m**2
     return replace(

@@ -1,4 +1,4 @@
-"""The source study's modal tables (SPEC §3) and the type-matched score of a model against them.
+"""The source study's modal tables (docs/spec.md §3) and a model's type-matched score on them.
 
 Table 2.7 is the study's own 72-DOF model from its parameter table; Table 3.1 the hammer test
 on the assembled bench (frequencies; its damping ratios are in
