@@ -134,7 +134,8 @@ def sideband_marks(
 
 def zoom_span(train: GearTrain, shaft: str, count: int = ZOOM_SIDEBANDS) -> float:
     """Half width of a zoom: ``count`` + ½ steps of the larger of the planet and ring fault
-    orders, at least 1.2 sun fault orders (several times wider on a carrier: its first pair)."""
+    orders, at least 1.2 sun fault orders (several times wider on a carrier: its first pair).
+    """
     orders = train.orders(shaft)
     steps = [v for k in ("planet", "ring") if (v := orders.get(k))]
     half = (count + 0.5) * max(steps) if steps else 5.0

@@ -1,4 +1,4 @@
-"""Blind evaluation on the independent phenomenological simulator: does detection transfer?
+"""Blind evaluation on the independent phenomenological simulator (does detection transfer?).
 
 The LPM sets the thresholds (the baseline's Monte-Carlo); ``epicycle evaluate`` on the LPM
 then measures the detectors on the model that designed them. This module measures them on a
@@ -386,7 +386,8 @@ def evidence_summary(outcomes: Sequence[BlindOutcome], mode: str) -> dict[str, A
     """The evidence apart from the record-level decision, per component: the fraction of
     faulty records whose own component's HI passes its alert limit in some window (and of
     healthy records that do), and the ROC-AUC of that largest margin, faulty against
-    healthy records (Hanley & McNeil 1982)."""
+    healthy records (Hanley & McNeil 1982).
+    """
     healthy = [o.margin[mode] for o in outcomes if o.case.fault == "none" and mode in o.margin]
     out: dict[str, Any] = {}
     for comp in sorted({o.case.fault for o in outcomes} - {"none"}):

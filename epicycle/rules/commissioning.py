@@ -105,7 +105,8 @@ def _main_table(
     recordings: Sequence[Recording], cfg: GearboxConfig, revs: int, least: int
 ) -> pd.DataFrame:
     """Windows of the main length; ``least`` of them at least (a prior needs one, limits
-    from the data alone three)."""
+    from the data alone three).
+    """
     table = _tables(recordings, cfg, revs)
     if len(table) < least:
         raise SignalError(

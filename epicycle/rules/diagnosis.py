@@ -1,8 +1,8 @@
 """Batch diagnosis of one recording: sensor checks → indicators → rules → findings → verdict.
 
 ``diagnose(rec, cfg, baseline=None, rules=None)`` returns a :class:`Diagnosis` whose
-``to_json_dict()`` is ARCHITECTURE's Diagnosis JSON. Each rule group (component instance) is
-judged on its characteristic function — the fused health indicator, or each indicator —
+``to_json_dict()`` is the Diagnosis JSON of docs/architecture.md. Each rule group (component
+instance) is judged on its characteristic function — the fused health indicator, or each indicator —
 windows outside the rule's gates or needing a failed sensor are not judged, and the level a
 recording reached is its finding's severity. The batch decision is about the record
 (``decision="record"``): a level is raised when the largest of the n judged windows exceeds
@@ -67,7 +67,7 @@ class Finding:
     shaft: str | None
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The finding object of ARCHITECTURE's Diagnosis JSON."""
+        """The finding object of the Diagnosis JSON of docs/architecture.md."""
         return {
             "component": self.component,
             "planet": self.planet,
@@ -86,7 +86,7 @@ def _json_float(x: float | None) -> float | None:
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """Diagnosis of one recording (fields of ARCHITECTURE's Diagnosis JSON, plus evidence)."""
+    """Diagnosis of one recording (the Diagnosis JSON fields of docs/architecture.md + evidence)."""
 
     recording: str
     verdict: str
@@ -99,7 +99,7 @@ class Diagnosis:
     contributions: dict[str, list[tuple[str, float]]] = field(default_factory=dict)
 
     def to_json_dict(self) -> dict[str, Any]:
-        """ARCHITECTURE's Diagnosis JSON (sensor findings as component ``"sensor"``)."""
+        """The Diagnosis JSON of docs/architecture.md (sensor findings: component ``"sensor"``)."""
         sensor = [
             {
                 "component": "sensor",
@@ -188,7 +188,8 @@ def _levels(
     base: Baseline | None, rule: Rule, name: str, bin_key: str, scale: PfaScale = _per_window
 ) -> decide.Levels:
     """On/off levels of one series; baseline references at the per-window PFA ``scale``
-    gives for the designed one (default: the per-window design itself)."""
+    gives for the designed one (default: the per-window design itself).
+    """
     refs = (rule.alert, rule.alert_off, rule.alarm, rule.alarm_off)
     if base is None:
         if any(isinstance(r, str) for r in refs):
@@ -234,7 +235,8 @@ def _record_level(
     judged: NDArray[np.bool_],
 ) -> tuple[int, Sequence[decide.Levels]]:
     """Highest level that the max test or the count test raises
-    (:mod:`epicycle.rules.record_decision`), and the levels of the test that raised it."""
+    (:mod:`epicycle.rules.record_decision`), and the levels of the test that raised it.
+    """
     idx = [int(i) for i in np.flatnonzero(judged)]
     for target in (decide.ALARM, decide.ALERT):
         if any(values[i] >= max_levels[i].on(target) for i in idx):

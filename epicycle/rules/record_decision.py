@@ -51,7 +51,8 @@ MIN_COUNT_WINDOWS = 3
 
 
 def count_rank(k: int, windows: int) -> int:
-    """r of the count test: the rule's persistence k, at most the record's windows; 0: none
-    (records of fewer than :data:`MIN_COUNT_WINDOWS` windows, or k = 1: the max test only)."""
+    """R of the count test: the rule's persistence k, at most the record's windows; 0: none
+    (records of fewer than :data:`MIN_COUNT_WINDOWS` windows, or k = 1: the max test only).
+    """
     r = min(k, windows)
     return r if r >= 2 and windows >= MIN_COUNT_WINDOWS else 0

@@ -11,7 +11,7 @@ operating column (:data:`OPERATING_COLUMNS`) is machine-level evidence: componen
 
 Thresholds are referenced from the baseline (``"alert"``, ``"alarm"``, ``"pfa:0.05"``: the limit
 of that designed false-alarm probability) or given as numbers. Each rule has separate on and off
-levels (hysteresis) and k-of-n persistence, the ObsPy trigger model (STYLE.md): characteristic
+levels (hysteresis) and k-of-n persistence, the ObsPy trigger model (docs/style.md): characteristic
 function → on/off thresholds → voting.
 """
 
@@ -147,7 +147,8 @@ class Rule(_Model):
     def is_evidence(self, column: str, fallback: bool = False) -> bool:
         """True when ``column`` is fault-specific evidence of this rule (identification);
         with ``fallback``, evidence used when none of ``evidence`` is available (e.g. windows
-        shorter than the planet hunting period have no local-path evidence)."""
+        shorter than the planet hunting period have no local-path evidence).
+        """
         patterns = self.evidence_fallback if fallback else self.evidence
         return any(fnmatch.fnmatchcase(column, p) for p in patterns)
 

@@ -81,7 +81,8 @@ def class_for_record(base: Baseline, n_revs: int) -> int | None:
 
 def rows_of_length(table: pd.DataFrame, revs: int) -> pd.DataFrame:
     """Rows of ``table`` whose window has ``revs`` carrier revolutions (a record shorter
-    than the window gives one row of fewer revolutions, which belongs to another class)."""
+    than the window gives one row of fewer revolutions, which belongs to another class).
+    """
     if "n_carrier_revs" not in table:
         return table
     n = pd.to_numeric(table["n_carrier_revs"], errors="coerce")
@@ -138,7 +139,8 @@ def commission_window_docs(
 ) -> dict[str, WindowDoc]:
     """Window classes of a commissioned baseline: each prior class updated with the machine's
     healthy windows of that length (:func:`~epicycle.rules.baseline.commission`); a class
-    without machine windows keeps the prior's limits."""
+    without machine windows keeps the prior's limits.
+    """
     out: dict[str, WindowDoc] = {}
     for key, doc in prior.windows.items():
         revs = int(key)
@@ -162,7 +164,8 @@ def data_window_docs(
 ) -> dict[str, WindowDoc]:
     """Window classes of a data-only baseline (no prior): each class fitted like the main
     limits of :func:`~epicycle.rules.baseline.commission` (recording-predictive residuals,
-    normal tails)."""
+    normal tails).
+    """
     from epicycle.rules.baseline import recording_predictive
 
     return fit_window_docs(

@@ -1,4 +1,4 @@
-"""Monitor events: the record, its deterministic id and ARCHITECTURE's Event JSON.
+"""Monitor events: the record, its deterministic id and the Event JSON of docs/architecture.md.
 
 An event id is ``sha256(machine, source identity, key, window, from, to)[:32]`` — never wall
 time — so replaying the same source into the same database yields the same ids and
@@ -63,7 +63,7 @@ def wall_iso(t_wall_ns: int) -> str:
 
 
 def to_json(row: dict[str, Any]) -> dict[str, Any]:
-    """ARCHITECTURE's Event JSON of an ``events`` row (plus ``seq``, ``rule`` and details)."""
+    """Event JSON (docs/architecture.md) of an ``events`` row, plus ``seq``, ``rule``, details."""
     import json
 
     out = {

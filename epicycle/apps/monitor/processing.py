@@ -224,7 +224,8 @@ class Processor:
     def _stream_view(self, block: Recording) -> Recording:
         """The channels the indicator stream reads: the primary accelerometer, the tacho and
         the operating channels (torque, speed). The others are only sensor-checked, so they
-        are not buffered or checkpointed twice."""
+        are not buffered or checkpointed twice.
+        """
         if self._stream_names is None:
             primary = primary_channel(block, self.cfg)
             tacho = self.cfg.tacho.channel if self.cfg.tacho is not None else None

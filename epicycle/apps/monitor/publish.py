@@ -44,6 +44,7 @@ class Publisher(threading.Thread):
         self.backlog = 0
 
     def run(self) -> None:
+        """Thread body: deliver undelivered events in sequence order until stopped."""
         con = store.connect(self.db)
         try:
             while True:
@@ -85,6 +86,7 @@ class JsonlPublisher(Publisher):
         self.path = Path(path)
 
     def deliver(self, con: Any) -> None:
+        """Append every undelivered event to the JSONL file (fsync), then mark it delivered."""
         while True:
             rows = store.undelivered(con, self.sink)
             if not rows:
@@ -182,6 +184,7 @@ class MqttPublisher(Publisher):
         self.wake.set()
 
     def deliver(self, con: Any) -> None:
+        """Publish undelivered events at QoS 1 and mark the broker-acknowledged ones."""
         with self._lock:
             acked, self._acked = self._acked, []
             connected = self._connected
@@ -213,6 +216,7 @@ class MqttPublisher(Publisher):
                     self._inflight[info.mid] = r["seq"]
 
     def close(self) -> None:
+        """Publish the offline status and disconnect from the broker."""
         try:
             if self._connected:
                 self.client.publish(f"{self.topic}/status", "offline", qos=1, retain=True)

@@ -103,6 +103,7 @@ class Recorder(threading.Thread):
     # ------------------------------------------------------------------ thread
 
     def run(self) -> None:
+        """Thread body: write queued items to the current capture until stopped."""
         while True:
             item = self.queue.get(0.5)
             if item is None:

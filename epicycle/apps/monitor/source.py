@@ -92,6 +92,7 @@ class SourceReader(threading.Thread):
         return
 
     def run(self) -> None:
+        """Thread body: open the source and feed blocks until it ends or is stopped."""
         from epicycle.acquisition.registry import open_stream
 
         attempt, delay = 0, 1.0

@@ -1,7 +1,7 @@
 """Config → SI parameter objects of the lumped-parameter model (LPM).
 
-The ``[lpm]`` section (``epicycle.config.LpmSection``) holds the study's table (SPEC §1); this
-module resolves it into frozen, fully populated parameter objects, one :class:`SetParams` per
+The ``[lpm]`` section (``epicycle.config.LpmSection``) holds the study's table (docs/spec.md §1);
+this module resolves it into frozen, fully populated parameter objects, one :class:`SetParams` per
 planetary set (one for a single set, two — ``reaction`` and ``test`` — for the back-to-back
 bench of ``[lpm.bench]``). A config without ``[lpm]`` gets the documented default model of
 :mod:`epicycle.models.lpm.default_lpm` (the study's bench scaled to the tooth counts).
@@ -242,7 +242,7 @@ def study_reading(body: BodyParams) -> BodyParams:
 
     Its rotational entries act on ρ = r·angle, so a tabulated k [N/m on ρ] is k·r² N·m/rad
     on the angle; its mass block diag(m, m, m, I/r², I/r², 2I/r²) makes the tabulated I the
-    diametral inertia (the tilts' inertia) and 2·I the polar one (SPEC §3).
+    diametral inertia (the tilts' inertia) and 2·I the polar one (docs/spec.md §3).
     """
     r2 = body.radius_m**2
     return replace(

@@ -84,7 +84,8 @@ def stage_angles(
 
 def shaft_revs_per_input(train: GearTrain, shaft: str) -> float:
     """Revolutions of a tacho ``shaft`` per input revolution (planet: relative to the carrier,
-    as the tacho semantics of ``[tacho]`` and the LPM read it)."""
+    as the tacho semantics of ``[tacho]`` and the LPM read it).
+    """
     try:
         if shaft == "planet":
             return abs(train.ratio("planet") - train.ratio("carrier"))

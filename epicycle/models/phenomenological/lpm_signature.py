@@ -43,10 +43,27 @@ def simulate_lpm_signature(
     ----------
     cfg : GearboxConfig
         The gearbox.
-    regime, fault, severity, speed_rpm, rpm_from, rpm_to, load_nm, duration_s, fs_hz, seed,
-    noise_snr_db, tacho_joint_error_rev
-        As for the LPM (``fault`` in its names: ``sun-crack``, ``planet-spall``,
-        ``ring-spall``; the planet fault is on planet 1, as the LPM's).
+    regime : str
+        stationary | run-up | run-down | variable-speed.
+    fault : str
+        none | sun-crack | planet-spall | ring-spall.
+    severity : float
+        Scale of the fault (1: the default severity).
+    speed_rpm, rpm_from, rpm_to : float, optional
+        Input speed (stationary), or the ramp's ends, rpm.
+    load_nm : float, optional
+        Load torque, N·m.
+    duration_s : float
+        Record length, s.
+    fs_hz : float
+        Sample rate, Hz.
+    seed : int, optional
+        Seed of the record.
+    noise_snr_db : float, optional
+        SNR over the healthy vibration, dB.
+    tacho_joint_error_rev : float
+        Tape-joint error, revolutions. All as for the LPM (the planet fault is on planet 1,
+        as the LPM's).
     **rest
         Other LPM arguments: ``defects``, profiles and ``variable-load`` have no equivalent
         and are a ConfigError when given.

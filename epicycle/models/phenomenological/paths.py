@@ -25,7 +25,8 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class PassWindow:
     """Planet-pass window: ``floor + (1 − floor)·exp(−½ (d/width_rev)²)`` of the wrapped
-    distance d (revolutions) between a source and the sensor."""
+    distance d (revolutions) between a source and the sensor.
+    """
 
     width_rev: float
     floor: float

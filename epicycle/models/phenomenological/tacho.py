@@ -6,7 +6,7 @@ falling when ``edge = "falling"``, the signal then inverted); the last band is t
 shifted by ``joint_error_rev``; the last ``missing_pulses`` bands are absent. Edges are drawn
 as linear ramps two samples long centred on the exact crossing instant, so a mid-level
 crossing with linear interpolation (the pipeline's edge detector) finds the exact time; the
-recording's angle origin is the first band-start edge in the record (ARCHITECTURE).
+recording's angle origin is the first band-start edge in the record (docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -96,6 +96,7 @@ def pulse_signal(
 
 def first_edge_s(starts_s: FloatArray, times_s: FloatArray) -> float | None:
     """The first band start strictly inside the record (an edge the pipeline sees), or
-    ``None``: a record that starts inside a band has its first edge one band later."""
+    ``None``: a record that starts inside a band has its first edge one band later.
+    """
     inside = starts_s[(starts_s > times_s[0]) & (starts_s < times_s[-1])]
     return float(inside[0]) if inside.size else None

@@ -270,7 +270,8 @@ class Baseline(_Doc):
     @property
     def window_revs(self) -> int | None:
         """Window length of the main limits, carrier revolutions (None: time windows or the
-        whole record)."""
+        whole record).
+        """
         w = self.extractor.get("window_revs")
         return int(w) if w is not None else None
 
@@ -367,7 +368,8 @@ class Baseline(_Doc):
     def exceedance_z(self, table: pd.DataFrame, names: Sequence[str]) -> NDArray[np.float64]:
         """One-sided probit scores Φ⁻¹(1 − q) of each window's modelled healthy exceedance
         probability q (rows × names), through each indicator's bin model
-        (:func:`~epicycle.rules.fusion.probit_score`)."""
+        (:func:`~epicycle.rules.fusion.probit_score`).
+        """
         keys = self.bins.keys_of(table)
         prepared = self.prepare(table)
         out = np.full((len(table), len(names)), np.nan)
