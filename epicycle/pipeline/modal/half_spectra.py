@@ -1,0 +1,112 @@
+"""Positive power half-spectra of operational responses from Welch cross-spectra.
+
+Welch CPSDs (zero-padded to twice the segment so that the inverse transform is the linear,
+not circular, correlation) are turned into correlation functions; the Hann segment window's
+lag taper is divided out exactly (its normalised autocorrelation); positive lags are kept and
+weighted by an exponential window ``e^{−βτ}`` (the lag-0 value halved), whose Fourier transform
+is the positive half-spectrum ``S⁺(ω)`` with the same modal decomposition as an FRF (Peeters &
+Van der Auweraer 2005, "PolyMAX: a revolution in operational modal analysis", Proc. IOMAC; Cauberghe
+2004, PhD thesis, VUB, ch. 3). The window adds exactly ``β`` to every pole's decay rate, which
+:func:`correct_exponential_window` removes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import signal
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+
+def half_spectra(
+    x: ArrayLike,
+    fs_hz: float,
+    *,
+    refs: list[int] | None = None,
+    segment_s: float = 4.0,
+    max_lag_s: float = 0.5,
+    end_weight: float = 0.1,
+) -> tuple[FloatArray, ComplexArray, float]:
+    """Positive half-spectra ``S⁺[f, output, reference]`` of a multichannel stationary record.
+
+    Parameters
+    ----------
+    x : array_like
+        ``(n_channels, n_samples)`` responses in SI units.
+    fs_hz : float
+        Sample rate, Hz.
+    refs : list of int or None
+        Reference channel indices (default: all channels).
+    segment_s : float
+        Welch segment length, s (Hann, 50 % overlap).
+    max_lag_s : float
+        Longest correlation lag kept, s (≤ half the segment).
+    end_weight : float
+        Exponential window value at the longest lag (sets ``β = −ln(end_weight)/max_lag_s``).
+
+    Returns
+    -------
+    freqs_hz : ndarray
+        Frequency lines, Hz (resolution ``1/(2 max_lag_s)``).
+    s_plus : ndarray
+        ``(n_freq, n_channels, n_refs)`` complex half-spectra.
+    beta_per_s : float
+        Decay rate the exponential window added to every pole, 1/s.
+    """
+    xx = np.asarray(x, dtype=float)
+    if xx.ndim != 2:
+        raise ValueError(f"x must be (n_channels, n_samples), got shape {xx.shape}")
+    n_ch, n_s = xx.shape
+    nper = int(round(segment_s * fs_hz))
+    lags = int(round(max_lag_s * fs_hz))
+    if nper > n_s:
+        raise ValueError(f"record of {n_s / fs_hz:.3g} s is shorter than one {segment_s:g} s segment")
+    if not 0 < lags <= nper // 2:
+        raise ValueError("max_lag_s must be positive and at most half of segment_s")
+    r_idx = list(range(n_ch)) if refs is None else list(refs)
+    xc = xx - xx.mean(axis=1, keepdims=True)
+    # scipy's csd is conj(X)·Y: the reference goes first so that the output lags, R(τ) =
+    # E[out(t+τ) ref(t)], whose residues are φ gᵀ (shape along the outputs).
+    _, s = signal.csd(
+        xc[None, r_idx, :], xc[:, None, :], fs=fs_hz, window="hann", nperseg=nper,
+        noverlap=nper // 2, nfft=2 * nper, detrend=False, axis=-1,
+    )
+    s = np.moveaxis(s, -1, 0)  # (n_f, n_ch, n_refs), one-sided
+    s[1:-1] *= 0.5  # back to the two-sided density's positive half
+    corr = np.fft.irfft(s, n=2 * nper, axis=0)[:lags]
+    w = signal.get_window("hann", nper, fftbins=True)
+    taper = np.correlate(w, w, mode="full")[nper - 1 : nper - 1 + lags]
+    corr = corr / (taper / taper[0])[:, None, None]
+    beta = -np.log(end_weight) / max_lag_s
+    tau = np.arange(lags) / fs_hz
+    win = np.exp(-beta * tau)
+    win[0] *= 0.5
+    s_plus = np.fft.rfft(corr * win[:, None, None], n=2 * lags, axis=0)
+    freqs = np.fft.rfftfreq(2 * lags, d=1.0 / fs_hz)
+    return freqs, np.asarray(s_plus, dtype=complex), float(beta)
+
+
+def correct_exponential_window(
+    frequency_hz: ArrayLike, damping_ratio: ArrayLike, beta_per_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """Remove the decay ``β`` an exponential window added: ``λ = λ_w + β``.
+
+    Parameters
+    ----------
+    frequency_hz, damping_ratio : array_like
+        Poles measured on windowed data (undamped frequency, Hz; damping fraction).
+    beta_per_s : float
+        The window's decay rate, 1/s.
+
+    Returns
+    -------
+    frequency_hz, damping_ratio : ndarray
+        Corrected poles (damping may come out ≤ 0 for undamped lines: sinusoids).
+    """
+    wn = 2 * np.pi * np.asarray(frequency_hz, dtype=float)
+    z = np.asarray(damping_ratio, dtype=float)
+    lam = -z * wn + 1j * wn * np.sqrt(np.clip(1 - z**2, 0, None)) + beta_per_s
+    w = np.abs(lam)
+    return w / (2 * np.pi), -lam.real / w

@@ -1,0 +1,205 @@
+"""Modes from an FRF-like matrix: pLSCF over orders, stabilization, selection, LSFD, MPC.
+
+One chain for FRFs, order functions and operational half-spectra (the references of ``H`` are
+the inputs, the orders or the reference channels). Operational half-spectra carry the decay
+rate of their exponential window, removed from the poles after selection; deterministic lines
+(mesh harmonics, shaft orders) then show as near-zero damping and are split off as harmonics
+when they sit at a kinematic frequency or are practically undamped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from epicycle.pipeline.modal.half_spectra import correct_exponential_window, half_spectra
+from epicycle.pipeline.modal.lscf import plscf
+from epicycle.pipeline.modal.lsfd import lsfd
+from epicycle.pipeline.modal.mac import mpc
+from epicycle.pipeline.modal.stabilization import (
+    StabilityCriteria,
+    StablePole,
+    select_poles,
+    stabilization,
+)
+
+ComplexArray = NDArray[np.complex128]
+
+
+@dataclass(frozen=True)
+class IdentifiedMode:
+    """One identified mode (frequency Hz, damping fraction, MPC, stable orders, shape)."""
+
+    frequency_hz: float
+    damping_ratio: float
+    mpc: float
+    stable_orders: int
+    shape: ComplexArray
+
+
+@dataclass(frozen=True)
+class ModalResult:
+    """Modes, flagged harmonics (Hz) and the stabilization diagram they came from."""
+
+    modes: list[IdentifiedMode]
+    harmonics_hz: list[float] = field(default_factory=list)
+    diagram: list[StablePole] = field(default_factory=list)
+
+
+def identify_matrix(
+    freqs_hz: ArrayLike,
+    h: ArrayLike,
+    band_hz: tuple[float, float],
+    *,
+    max_order: int = 32,
+    criteria: StabilityCriteria = StabilityCriteria(),
+    beta_per_s: float = 0.0,
+    dt_s: float | None = None,
+) -> tuple[list[IdentifiedMode], list[StablePole]]:
+    """pLSCF + stabilization + automatic selection + LSFD on ``h[f, output, reference]``.
+
+    Parameters
+    ----------
+    freqs_hz : array_like
+        Frequency lines, Hz.
+    h : array_like
+        ``(n_freq, n_outputs, n_references)`` complex data.
+    band_hz : (float, float)
+        Fitted band, Hz.
+    max_order : int
+        Highest pLSCF polynomial order (orders 1…max_order are solved).
+    criteria : StabilityCriteria
+        Stabilization and selection rules.
+    beta_per_s : float
+        Exponential-window decay to remove from the selected poles (half-spectra), 1/s.
+    dt_s : float or None
+        z-domain basis sample time (:func:`~epicycle.pipeline.modal.lscf.plscf`), s.
+
+    Returns
+    -------
+    modes, diagram
+        Modes sorted by frequency (damping corrected for ``beta_per_s``), and the diagram.
+    """
+    f = np.asarray(freqs_hz, dtype=float)
+    hh = np.asarray(h, dtype=complex)
+    poles, _ = plscf(f, hh, range(1, max_order + 1), band_hz, dt_s)
+    diagram = stabilization(poles, criteria)
+    selected = select_poles(diagram, criteria)
+    if not selected:
+        return [], diagram
+    fw = np.array([s.frequency_hz for s in selected])
+    zw = np.array([s.damping_ratio for s in selected])
+    wn = 2 * np.pi * fw
+    lam_w = -zw * wn + 1j * wn * np.sqrt(1 - zw**2)
+    sel = (f >= band_hz[0]) & (f <= band_hz[1])
+    _, shapes, _ = lsfd(f[sel], hh[sel], lam_w, dt_s=dt_s)
+    fc, zc = correct_exponential_window(fw, zw, beta_per_s)
+    modes = [
+        IdentifiedMode(float(fc[i]), float(zc[i]), mpc(shapes[i]), s.stable_orders, shapes[i])
+        for i, s in enumerate(selected)
+    ]
+    return modes, diagram
+
+
+def split_harmonics(
+    modes: list[IdentifiedMode],
+    lines_hz: ArrayLike,
+    *,
+    frequency_tol: float = 0.01,
+    line_damping_max: float = 0.01,
+    undamped_max: float = 0.002,
+) -> tuple[list[IdentifiedMode], list[float]]:
+    """Separate deterministic lines from structural modes.
+
+    Parameters
+    ----------
+    modes : list of IdentifiedMode
+        Operational modes (window-corrected damping).
+    lines_hz : array_like
+        Kinematic line frequencies (mesh harmonics, shaft orders) at the record's speed, Hz.
+    frequency_tol : float
+        Relative distance to a line that counts as "at" it.
+    line_damping_max : float
+        A pole at a line with damping below this is a harmonic.
+    undamped_max : float
+        A pole anywhere with damping below this is a harmonic (a sinusoid of unknown origin).
+
+    Returns
+    -------
+    modes, harmonics_hz
+        The modes left, and the frequencies flagged as harmonics.
+    """
+    lines = np.asarray(lines_hz, dtype=float).ravel()
+    keep, flagged = [], []
+    for m in modes:
+        near = lines.size > 0 and bool(
+            np.min(np.abs(lines - m.frequency_hz)) <= frequency_tol * m.frequency_hz
+        )
+        if m.damping_ratio < undamped_max or (near and m.damping_ratio < line_damping_max):
+            flagged.append(m.frequency_hz)
+        else:
+            keep.append(m)
+    return keep, flagged
+
+
+def identify_oma(
+    records: Sequence[ArrayLike],
+    fs_hz: float,
+    band_hz: tuple[float, float],
+    *,
+    lines_hz: ArrayLike = (),
+    max_order: int = 32,
+    criteria: StabilityCriteria = StabilityCriteria(),
+    segment_s: float = 4.0,
+    max_lag_s: float = 0.5,
+) -> ModalResult:
+    """Operational modal analysis of stationary multichannel records (all channels references).
+
+    The half-spectra of several records (same channels, same rate) are averaged.
+
+    Parameters
+    ----------
+    records : sequence of array_like
+        Each ``(n_channels ≥ 2, n_samples)`` responses.
+    fs_hz : float
+        Sample rate, Hz.
+    band_hz : (float, float)
+        Band to identify in, Hz.
+    lines_hz : array_like
+        Kinematic lines to flag as harmonics (:func:`split_harmonics`), Hz.
+    max_order, criteria
+        As for :func:`identify_matrix`.
+    segment_s, max_lag_s
+        Welch segment and correlation length (:func:`half_spectra`), s.
+
+    Returns
+    -------
+    ModalResult
+    """
+    spectra = []
+    beta = 0.0
+    freqs = np.zeros(0)
+    for x in records:
+        xx = np.asarray(x, dtype=float)
+        if xx.ndim != 2 or xx.shape[0] < 2:
+            raise ValueError("OMA needs at least two response channels")
+        freqs, s_plus, beta = half_spectra(xx, fs_hz, segment_s=segment_s, max_lag_s=max_lag_s)
+        spectra.append(s_plus)
+    if not spectra:
+        raise ValueError("no records")
+    if len({s.shape for s in spectra}) != 1:
+        raise ValueError("records differ in channels")
+    s_mean = np.mean(spectra, axis=0)
+    # The exponential window adds β/ω to each pole's damping: widen the ceiling accordingly.
+    ceiling = criteria.damping_max + beta / (2 * np.pi * max(band_hz[0], 1e-9))
+    crit = replace(criteria, damping_max=ceiling)
+    modes, diagram = identify_matrix(
+        freqs, s_mean, band_hz, max_order=max_order, criteria=crit, beta_per_s=beta,
+        dt_s=1.0 / fs_hz,
+    )
+    modes, harmonics = split_harmonics(modes, lines_hz)
+    modes = [m for m in modes if m.damping_ratio <= criteria.damping_max]
+    return ModalResult(modes, harmonics, diagram)
