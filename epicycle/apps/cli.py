@@ -25,6 +25,7 @@ SUBCOMMANDS = (
     "epicycle.apps.orders_cmd",
     "epicycle.apps.modal_cmd",
     "epicycle.apps.calibrate_cmd",
+    "epicycle.apps.identify_cmd",
     "epicycle.apps.simulate_cmd",
     "epicycle.apps.baseline_cmd",
     "epicycle.apps.evaluate_cmd",

@@ -59,10 +59,12 @@ def half_spectra(
     if xx.ndim != 2:
         raise ValueError(f"x must be (n_channels, n_samples), got shape {xx.shape}")
     n_ch, n_s = xx.shape
-    nper = int(round(segment_s * fs_hz))
-    lags = int(round(max_lag_s * fs_hz))
+    nper = round(segment_s * fs_hz)
+    lags = round(max_lag_s * fs_hz)
     if nper > n_s:
-        raise ValueError(f"record of {n_s / fs_hz:.3g} s is shorter than one {segment_s:g} s segment")
+        raise ValueError(
+            f"record of {n_s / fs_hz:.3g} s is shorter than one {segment_s:g} s segment"
+        )
     if not 0 < lags <= nper // 2:
         raise ValueError("max_lag_s must be positive and at most half of segment_s")
     r_idx = list(range(n_ch)) if refs is None else list(refs)
@@ -70,8 +72,15 @@ def half_spectra(
     # scipy's csd is conj(X)·Y: the reference goes first so that the output lags, R(τ) =
     # E[out(t+τ) ref(t)], whose residues are φ gᵀ (shape along the outputs).
     _, s = signal.csd(
-        xc[None, r_idx, :], xc[:, None, :], fs=fs_hz, window="hann", nperseg=nper,
-        noverlap=nper // 2, nfft=2 * nper, detrend=False, axis=-1,
+        xc[None, r_idx, :],
+        xc[:, None, :],
+        fs=fs_hz,
+        window="hann",
+        nperseg=nper,
+        noverlap=nper // 2,
+        nfft=2 * nper,
+        detrend=False,
+        axis=-1,
     )
     s = np.moveaxis(s, -1, 0)  # (n_f, n_ch, n_refs), one-sided
     s[1:-1] *= 0.5  # back to the two-sided density's positive half
@@ -85,7 +94,7 @@ def half_spectra(
     win[0] *= 0.5
     s_plus = np.fft.rfft(corr * win[:, None, None], n=2 * lags, axis=0)
     freqs = np.fft.rfftfreq(2 * lags, d=1.0 / fs_hz)
-    return freqs, np.asarray(s_plus, dtype=complex), float(beta)
+    return np.asarray(freqs, dtype=float), np.asarray(s_plus, dtype=complex), float(beta)
 
 
 def correct_exponential_window(

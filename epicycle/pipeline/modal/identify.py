@@ -27,6 +27,8 @@ from epicycle.pipeline.modal.stabilization import (
 )
 
 ComplexArray = NDArray[np.complex128]
+#: PolyMAX/Test.Lab defaults (module :mod:`~epicycle.pipeline.modal.stabilization`).
+DEFAULT_CRITERIA = StabilityCriteria()
 
 
 @dataclass(frozen=True)
@@ -55,7 +57,7 @@ def identify_matrix(
     band_hz: tuple[float, float],
     *,
     max_order: int = 32,
-    criteria: StabilityCriteria = StabilityCriteria(),
+    criteria: StabilityCriteria = DEFAULT_CRITERIA,
     beta_per_s: float = 0.0,
     dt_s: float | None = None,
 ) -> tuple[list[IdentifiedMode], list[StablePole]]:
@@ -152,7 +154,7 @@ def identify_oma(
     *,
     lines_hz: ArrayLike = (),
     max_order: int = 32,
-    criteria: StabilityCriteria = StabilityCriteria(),
+    criteria: StabilityCriteria = DEFAULT_CRITERIA,
     segment_s: float = 4.0,
     max_lag_s: float = 0.5,
 ) -> ModalResult:
@@ -197,7 +199,12 @@ def identify_oma(
     ceiling = criteria.damping_max + beta / (2 * np.pi * max(band_hz[0], 1e-9))
     crit = replace(criteria, damping_max=ceiling)
     modes, diagram = identify_matrix(
-        freqs, s_mean, band_hz, max_order=max_order, criteria=crit, beta_per_s=beta,
+        freqs,
+        s_mean,
+        band_hz,
+        max_order=max_order,
+        criteria=crit,
+        beta_per_s=beta,
         dt_s=1.0 / fs_hz,
     )
     modes, harmonics = split_harmonics(modes, lines_hz)

@@ -37,9 +37,7 @@ def mac(phi_a: ArrayLike, phi_b: ArrayLike, weight: ArrayLike | None = None) -> 
     wb = b if weight is None else np.asarray(weight, dtype=float) @ b
     wa = a if weight is None else np.asarray(weight, dtype=float) @ a
     num = np.abs(a.conj().T @ wb) ** 2
-    den = np.outer(
-        np.real(np.sum(a.conj() * wa, axis=0)), np.real(np.sum(b.conj() * wb, axis=0))
-    )
+    den = np.outer(np.real(np.sum(a.conj() * wa, axis=0)), np.real(np.sum(b.conj() * wb, axis=0)))
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
     return np.asarray(out.real, dtype=float)

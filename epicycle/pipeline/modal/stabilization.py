@@ -66,7 +66,7 @@ class SelectedPole:
 
 
 def stabilization(
-    poles: list[Poles], criteria: StabilityCriteria = StabilityCriteria()
+    poles: list[Poles], criteria: StabilityCriteria | None = None
 ) -> list[StablePole]:
     """Flag every pole of every order against the poles of the order below.
 
@@ -82,6 +82,7 @@ def stabilization(
     list of StablePole
         All poles under the damping ceiling, with their flags (the first order has none).
     """
+    criteria = criteria or StabilityCriteria()
     out: list[StablePole] = []
     prev: Poles | None = None
     for cur in sorted(poles, key=lambda q: q.order):
@@ -101,7 +102,7 @@ def stabilization(
 
 
 def select_poles(
-    diagram: list[StablePole], criteria: StabilityCriteria = StabilityCriteria()
+    diagram: list[StablePole], criteria: StabilityCriteria | None = None
 ) -> list[SelectedPole]:
     """Automatic pole selection by frequency clustering of the stable poles.
 
@@ -117,6 +118,7 @@ def select_poles(
     list of SelectedPole
         Modes, ascending frequency.
     """
+    criteria = criteria or StabilityCriteria()
     stable = sorted((p for p in diagram if p.stable), key=lambda p: p.frequency_hz)
     clusters: list[list[StablePole]] = []
     for p in stable:
@@ -135,9 +137,7 @@ def select_poles(
         z = np.array([p.damping_ratio for p in c])
         f_med = float(np.median(f))
         top = max(orders)
-        rep = min(
-            (p for p in c if p.order == top), key=lambda p: abs(p.frequency_hz - f_med)
-        )
+        rep = min((p for p in c if p.order == top), key=lambda p: abs(p.frequency_hz - f_med))
         out.append(
             SelectedPole(
                 frequency_hz=f_med,

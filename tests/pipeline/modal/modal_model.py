@@ -30,14 +30,16 @@ def frf(freqs_hz: FloatArray, phi: FloatArray, gamma: FloatArray) -> NDArray[np.
     return np.einsum("fm,om,im->foi", q, phi, gamma)
 
 
-def modal_response(force: FloatArray, fs_hz: float, phi: FloatArray, gamma: FloatArray) -> FloatArray:
+def modal_response(
+    force: FloatArray, fs_hz: float, phi: FloatArray, gamma: FloatArray
+) -> FloatArray:
     """Accelerations ``(n_out, n)`` for forces ``(n_in, n)`` held constant over each sample.
 
     Each mode ``q̈ + 2ζω q̇ + ω² q = γᵀ f`` is integrated exactly (zero-order-hold
     discretisation of its state space), so the data carry no integration error.
     """
     out = np.zeros((phi.shape[0], force.shape[1]))
-    for i, (fn, z) in enumerate(zip(FN_HZ, ZETA)):
+    for i, (fn, z) in enumerate(zip(FN_HZ, ZETA, strict=True)):
         w = 2 * np.pi * fn
         a = np.array([[0.0, 1.0], [-(w**2), -2 * z * w]])
         b = np.array([[0.0], [1.0]])

@@ -33,7 +33,7 @@ def _noisy_frf(noise: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.
 
 def _check_modes(modes, phi=None) -> None:  # type: ignore[no-untyped-def]
     assert len(modes) == mm.FN_HZ.size, [m.frequency_hz for m in modes]
-    for m, fn, z in zip(modes, mm.FN_HZ, mm.ZETA):
+    for m, fn, z in zip(modes, mm.FN_HZ, mm.ZETA, strict=True):
         assert m.frequency_hz == pytest.approx(fn, rel=0.005)
         assert m.damping_ratio == pytest.approx(z, rel=0.10)
         assert m.stable_orders >= 5
@@ -56,7 +56,7 @@ def test_exact_poles_from_noise_free_frf() -> None:
     f, h, _ = _noisy_frf(0.0)
     poles, dt = plscf(f, h, [8], BAND)
     assert dt == pytest.approx(1 / (2 * BAND[1]))
-    for fn, z in zip(mm.FN_HZ, mm.ZETA):
+    for fn, z in zip(mm.FN_HZ, mm.ZETA, strict=True):
         k = int(np.argmin(np.abs(poles[0].frequency_hz - fn)))
         assert poles[0].frequency_hz[k] == pytest.approx(fn, rel=1e-4)
         assert poles[0].damping_ratio[k] == pytest.approx(z, rel=1e-3)
@@ -112,14 +112,22 @@ def test_oma_on_exactly_integrated_response_flags_the_harmonic() -> None:
     y = mm.modal_response(rng.normal(size=(2, n)), fs, phi, mm.shapes(2, seed=2))
     t = np.arange(n) / fs
     line_hz = 200.0
-    y += 0.5 * np.std(y) * np.sin(2 * np.pi * line_hz * t)[None] * np.array([1, 0.5, -0.3, 0.2])[:, None]
+    y += (
+        0.5
+        * np.std(y)
+        * np.sin(2 * np.pi * line_hz * t)[None]
+        * np.array([1, 0.5, -0.3, 0.2])[:, None]
+    )
     y += 0.02 * np.std(y) * rng.normal(size=y.shape)
     result = identify_oma([y], fs, BAND, lines_hz=[line_hz, 2 * line_hz])
     _check_modes(result.modes, phi)
     assert result.harmonics_hz == [pytest.approx(line_hz, rel=1e-3)]
     # without the kinematic line the sinusoid is still flagged: it is undamped
     kept, flagged = split_harmonics(result.modes, [])
-    assert len(kept) == 3 and flagged == []
+    assert len(kept) == 3
+    assert flagged == []
+    alone = identify_oma([y], fs, BAND, lines_hz=[])
+    assert alone.harmonics_hz == [pytest.approx(line_hz, rel=1e-3)]
 
 
 def test_criteria_are_applied() -> None:
