@@ -7,12 +7,15 @@ vectors correlate above the MAC limit (0.98) — the PolyMAX/Test.Lab defaults (
 selection clusters the stable poles in frequency (single linkage within the frequency
 tolerance, as in the hierarchical step of Neu et al. 2017, "Fully automated operational modal
 analysis using multi-stage clustering", MSSP 84) and keeps a cluster as a mode only when it
-holds stable poles of at least ``min_stable`` different orders; the mode's pole is the member
+holds stable poles of at least ``min_stable`` different orders and of at least
+``min_stable_fraction`` of the orders solved (spurious poles from noise or from the extra poles
+of a many-reference model stabilise over a few orders only); the mode's pole is the member
 nearest the cluster's median frequency at the highest order.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +36,7 @@ class StabilityCriteria:
     mac_min: float = 0.98
     damping_max: float = 0.2
     min_stable: int = 5
+    min_stable_fraction: float = 0.4
 
 
 @dataclass(frozen=True)
@@ -111,7 +115,8 @@ def select_poles(
     diagram : list of StablePole
         Output of :func:`stabilization`.
     criteria : StabilityCriteria
-        ``frequency_tol`` links poles of one cluster; ``min_stable`` different orders make a mode.
+        ``frequency_tol`` links poles of one cluster; ``min_stable`` different orders, and
+        ``min_stable_fraction`` of the orders in the diagram, make a mode.
 
     Returns
     -------
@@ -128,10 +133,12 @@ def select_poles(
             clusters[-1].append(p)
         else:
             clusters.append([p])
+    n_orders = len({p.order for p in diagram})
+    need = max(criteria.min_stable, math.ceil(criteria.min_stable_fraction * n_orders))
     out = []
     for c in clusters:
         orders = {p.order for p in c}
-        if len(orders) < criteria.min_stable:
+        if len(orders) < need:
             continue
         f = np.array([p.frequency_hz for p in c])
         z = np.array([p.damping_ratio for p in c])
