@@ -3,7 +3,8 @@
 A pole of order ``p`` is *stable* when a pole of order ``p − 1`` lies within the frequency
 tolerance (default 1 %), the damping tolerance (5 %, relative) and whose participation
 vectors correlate above the MAC limit (0.98) — the PolyMAX/Test.Lab defaults (Peeters et al.
-2004, Shock and Vibration 11). Poles above the damping ceiling are discarded first. Automatic
+2004, Shock and Vibration 11); for a repeated root the vector is compared with the subspace of
+the nearby poles of the order below. Poles above the damping ceiling are discarded first. Automatic
 selection clusters the stable poles in frequency (single linkage within the frequency
 tolerance, as in the hierarchical step of Neu et al. 2017, "Fully automated operational modal
 analysis using multi-stage clustering", MSSP 84) and keeps a cluster as a mode only when it
@@ -69,6 +70,20 @@ class SelectedPole:
     damping_std: float
 
 
+def _subspace_mac(previous: NDArray[np.complex128], v: NDArray[np.complex128]) -> float:
+    """Squared cosine between ``v`` and the span of the previous order's nearby vectors.
+
+    For one nearby pole this is the MAC; for a repeated root (axisymmetric planet modes) the
+    participation vectors of its poles are arbitrary inside a common subspace from one order
+    to the next, and only the subspace is stable.
+    """
+    if previous.shape[0] == 1:
+        return float(mac(previous[0], v)[0, 0])
+    q, _ = np.linalg.qr(previous.T)
+    proj = q.conj().T @ v
+    return float(np.real(np.vdot(proj, proj)) / max(float(np.real(np.vdot(v, v))), 1e-300))
+
+
 def stabilization(
     poles: list[Poles], criteria: StabilityCriteria | None = None
 ) -> list[StablePole]:
@@ -99,7 +114,8 @@ def stabilization(
                 j = int(np.argmin(df))
                 sf = bool(df[j] <= criteria.frequency_tol)
                 sd = bool(abs(prev.damping_ratio[j] - z) <= criteria.damping_tol * z)
-                sv = bool(mac(prev.participation[j], v)[0, 0] >= criteria.mac_min)
+                near = df <= criteria.frequency_tol
+                sv = _subspace_mac(prev.participation[near], v) >= criteria.mac_min if sf else False
             out.append(StablePole(cur.order, float(f), float(z), v, sf, sd, sv))
         prev = cur
     return out

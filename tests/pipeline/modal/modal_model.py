@@ -31,7 +31,12 @@ def frf(freqs_hz: FloatArray, phi: FloatArray, gamma: FloatArray) -> NDArray[np.
 
 
 def modal_response(
-    force: FloatArray, fs_hz: float, phi: FloatArray, gamma: FloatArray
+    force: FloatArray,
+    fs_hz: float,
+    phi: FloatArray,
+    gamma: FloatArray,
+    fn_hz: FloatArray = FN_HZ,
+    zeta: FloatArray = ZETA,
 ) -> FloatArray:
     """Accelerations ``(n_out, n)`` for forces ``(n_in, n)`` held constant over each sample.
 
@@ -39,7 +44,7 @@ def modal_response(
     discretisation of its state space), so the data carry no integration error.
     """
     out = np.zeros((phi.shape[0], force.shape[1]))
-    for i, (fn, z) in enumerate(zip(FN_HZ, ZETA, strict=True)):
+    for i, (fn, z) in enumerate(zip(fn_hz, zeta, strict=True)):
         w = 2 * np.pi * fn
         a = np.array([[0.0, 1.0], [-(w**2), -2 * z * w]])
         b = np.array([[0.0], [1.0]])

@@ -22,7 +22,9 @@ def test_sdypy_ema_lscf_agrees_on_the_same_frf_matrix() -> None:
     h = h * (1 + 0.02 * (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape)))
     ours, _ = identify_matrix(f, h, BAND, max_order=24)
     frf = h.reshape(f.size, -1).T  # (n_locations, n_freq)
-    model = ema.Model(frf, f, lower=BAND[0], upper=BAND[1], pol_order_high=40, frf_form="receptance")
+    model = ema.Model(
+        frf, f, lower=BAND[0], upper=BAND[1], pol_order_high=40, frf_form="receptance"
+    )
     model.get_poles(show_progress=False)
     model.select_closest_poles(list(mm.FN_HZ), f_window=20)
     theirs_f = np.asarray(model.nat_freq, dtype=float)
