@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from epicycle.apps import plot_convention as pc
 from epicycle.config import GearboxConfig
-from epicycle.core import Recording, SpeedProfile
+from epicycle.core import AngleSignal, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.kinematics import GearTrain
 from epicycle.pipeline.resample import order_track
@@ -37,6 +38,7 @@ class OrdersResult:
     channel: str
     spectrum: OrderSpectrum
     order_map: OrderMap | None
+    signal: AngleSignal | None = None
 
     def to_json_dict(self, recording: str) -> dict[str, Any]:
         """The ARCHITECTURE.md "Orders JSON" object."""
@@ -91,7 +93,7 @@ def analyse_orders(
     spectrum = order_spectrum(sig, max_order=top)
     revs = max(1, min(16, sig.n_revs // 8))
     omap = order_map(sig, revs_per_frame=revs, max_order=top) if sig.n_revs >= revs else None
-    return OrdersResult(prof, name, spectrum, omap)
+    return OrdersResult(prof, name, spectrum, omap, sig)
 
 
 def _vibration_channel(rec: Recording, cfg: GearboxConfig) -> str:
@@ -182,11 +184,12 @@ def draw_png(result: OrdersResult, path: Path) -> None:
         steps = np.diff(m.rpm)
         by_rpm = bool(np.all(steps > 0) or np.all(steps < 0))  # run-up / run-down
         rows, label = (m.rpm, "speed [rpm]") if by_rpm else (m.time_s, "time [s]")
-        db = 20 * np.log10(np.maximum(m.amplitude, 1e-12))
+        orders, amp = pc.peak_hold_columns(m.orders, m.amplitude)
+        db, vmin, vmax = pc.db_re_max(amp)
         mesh = axes[2].pcolormesh(
-            m.orders, rows, db, shading="nearest", vmin=db.max() - 80, vmax=db.max()
+            orders, rows, db, shading="nearest", cmap=pc.COLOUR_MAP, vmin=vmin, vmax=vmax
         )
-        fig.colorbar(mesh, ax=axes[2], label="dB")
+        fig.colorbar(mesh, ax=axes[2], label=f"dB re max ({float(np.nanmax(amp)):.3g})")
         axes[2].set(xlabel=f"order [{prof.shaft}]", ylabel=label, title="order map")
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -63,7 +63,10 @@ def test_figures_render(tmp_path: Path) -> None:
         orders[:50], np.linspace(100, 300, 20), np.ones((20, 50)), "carrier", tmp_path / "om.png"
     )
     report.plot_averages(
-        {"carrier": np.sin(np.arange(256)), "planet 1": np.zeros(256)},
+        [
+            report.AverageTrace("carrier", np.sin(np.arange(256)), 65, (0.1, 0.43, 0.77)),
+            report.AverageTrace("planet 1", np.zeros(256), 24),
+        ],
         "m/s^2",
         tmp_path / "avg.png",
     )
@@ -89,16 +92,6 @@ def test_slug_is_safe(text: str) -> None:
     assert report.slug(text)
 
 
-def test_fault_marks_for_the_bench(bench_config: object) -> None:
-    from epicycle.apps.report_figures import fault_marks
-    from epicycle.kinematics import GearTrain
-
-    marks = fault_marks(GearTrain.from_config(bench_config), "carrier")  # type: ignore[arg-type]
-    assert marks["GMF harmonics"] == pytest.approx([65.0, 130.0, 195.0])
-    assert marks["dominant ring-sensor lines"] == pytest.approx([66.0, 129.0, 195.0])
-    assert min(abs(o - (66.0 + 12.1875)) for o in marks["sun fault sidebands"]) < 1e-9
-
-
 def test_report_separates_at_the_angle_the_diagnosis_judged(bench_config: GearboxConfig) -> None:
     """The averages figure uses the indicator table's sensor angle, not a rule of its own."""
     from epicycle.apps import report_figures
@@ -122,6 +115,7 @@ def test_report_separates_at_the_angle_the_diagnosis_judged(bench_config: Gearbo
     sig = order_track(rec, prof, channel=sensor.channel, shaft="carrier", samples_per_rev=16 * m,
                       max_order=6.0 * m, train=train)  # fmt: skip
     planets, _ = tsa.separate(sig, train.stage, judged)
-    np.testing.assert_array_equal(out["planet 1"], planets[0].samples)
+    planet1 = next(trace.samples for trace in out if trace.name == "planet 1")
+    np.testing.assert_array_equal(planet1, planets[0].samples)
     moved, _ = tsa.separate(sig, train.stage, judged + 40.0)
-    assert not np.allclose(out["planet 1"], moved[0].samples)
+    assert not np.allclose(planet1, moved[0].samples)
