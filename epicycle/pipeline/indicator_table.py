@@ -63,7 +63,11 @@ from epicycle.pipeline.operating import operating, torque_channel, window_qualit
 from epicycle.pipeline.tsa import averages as tsa
 from epicycle.pipeline.tsa.local_separation import local_planet_averages
 from epicycle.pipeline.tsa.residual import OrderModel, SignalSet, decompose_rows
-from epicycle.pipeline.tsa.windows import planet_hunting_revs
+from epicycle.pipeline.tsa.windows import (
+    carrier_windows,
+    planet_hunting_revs,
+    window_span_s,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -463,23 +467,6 @@ def window_indicators(
     return windows_indicators([win], ctx, state)[0]
 
 
-def slice_revs(sig: AngleSignal, first_rev: int, n_revs: int) -> AngleSignal:
-    """Revolutions [first_rev, first_rev + n_revs) (absolute shaft revolutions) of ``sig``."""
-    spr = sig.samples_per_rev
-    a = (first_rev - round(sig.start_rev)) * spr
-    b = a + n_revs * spr
-    if a < 0 or b > sig.samples.size:
-        raise SignalError(f"slice_revs: revolutions {first_rev}+{n_revs} lie outside the signal")
-    return AngleSignal(
-        sig.samples[a:b], sig.shaft, spr, sig.times_s[a:b], float(first_rev), sig.channel, sig.unit
-    )
-
-
-def window_span_s(win: AngleSignal) -> tuple[float, float]:
-    """[time of the first sample, time one carrier sample after the last) of a window, s."""
-    return float(win.times_s[0]), float(2 * win.times_s[-1] - win.times_s[-2])
-
-
 def window_profile(
     win: AngleSignal, train: GearTrain, shaft: str, quality: float = 1.0
 ) -> SpeedProfile:
@@ -674,6 +661,8 @@ def indicators(
             part_rows, source, shaft = _part_rows(part, cfg, speed, ch, window_revs, state)
         except SignalError as err:
             if part is rec:
+                if rec.source and rec.source not in str(err):
+                    raise SignalError(f"{rec.source}: {err}") from err
                 raise
             log.warning("%s: segment %.2f–%.2f s skipped: %s", rec.source, *_span(part, ch), err)
             continue
@@ -735,22 +724,6 @@ def _part_rows(
         report_shaft=shaft,
     )
     return rows, profile.source, shaft
-
-
-def carrier_windows(ang: AngleSignal, window_revs: int | None) -> list[AngleSignal]:
-    """Consecutive windows of ``window_revs`` whole carrier revolutions (all when ``None``)."""
-    if window_revs is None:
-        return [slice_revs(ang, round(ang.start_rev), ang.n_revs)]
-    if window_revs < 1:
-        raise SignalError(f"window_revs must be a positive integer, got {window_revs}")
-    count = ang.n_revs // window_revs
-    if count == 0:
-        raise SignalError(
-            f"{ang.channel or 'signal'}: {ang.n_revs} carrier revs, less than one window of "
-            f"{window_revs}"
-        )
-    start = round(ang.start_rev)
-    return [slice_revs(ang, start + k * window_revs, window_revs) for k in range(count)]
 
 
 #: Largest fraction of lost samples with which a generic window is still evaluated.

@@ -52,13 +52,14 @@ from epicycle.rules.baseline import (
 from epicycle.rules.identify import label_of, train_classifier
 from epicycle.rules.ruleset import RuleSet, load_rules
 from epicycle.rules.thresholds import runs_for_pfa
+from epicycle.rules.window_classes import fit_window_docs, short_window_revs
 
 log = logging.getLogger(__name__)
 
 Simulator = Callable[..., Recording]
 Extractor = Callable[[Recording, GearboxConfig], pd.DataFrame]
 #: Runs a one-case function over cases, results in case order (serial, pool, cluster).
-Mapper = Callable[[Callable[["Case"], pd.DataFrame | None], Sequence["Case"]], list[Any]]
+Mapper = Callable[[Callable[["Case"], Any], Sequence["Case"]], list[Any]]
 
 #: Component (and planet) that carries each simulated fault (SPEC §3: planet 1 of the test set).
 FAULT_COMPONENT: dict[str, tuple[str, int | None]] = {
@@ -458,8 +459,10 @@ def _case_table(
     extract: Extractor | None,
     window_revs: int | None,
     defect_model: DefectModel | None,
-) -> pd.DataFrame | None:
-    """Indicator rows of one case with its truth columns; None when it gives no window.
+    short_windows: Sequence[int] = (),
+) -> tuple[pd.DataFrame, dict[int, pd.DataFrame]] | None:
+    """Indicator rows of one case with its truth columns, and its tables in the shorter
+    window lengths ``short_windows`` (carrier revolutions); None when it gives no window.
 
     A pure function of its arguments (the case carries its own seed), so cases can run in
     any order and on any worker with the same result.
@@ -478,17 +481,24 @@ def _case_table(
         log.warning("case %d (%s, %s) skipped: %s", case.index, case.regime, case.fault, err)
         return None
     log.debug("case %d (%s, %s) → %d windows", case.index, case.regime, case.fault, len(raw))
-    return raw.assign(
-        case=case.index,
-        seed=case.seed,
-        fault=case.fault,
-        severity=case.severity,
-        component_true=comp,
-        planet_true=planet if planet is not None else -1,
-    )
+    labels: dict[str, Any] = {
+        "case": case.index,
+        "seed": case.seed,
+        "fault": case.fault,
+        "severity": case.severity,
+        "component_true": comp,
+        "planet_true": planet if planet is not None else -1,
+    }
+    shorts: dict[int, pd.DataFrame] = {}
+    for revs in short_windows:
+        try:
+            shorts[int(revs)] = _default_extractor(int(revs))(rec, cfg).assign(**labels)
+        except SignalError as err:
+            log.warning("case %d: no %d-revolution window: %s", case.index, revs, err)
+    return raw.assign(**labels), shorts
 
 
-def serial_map(func: Callable[[Case], pd.DataFrame | None], cases: Sequence[Case]) -> list[Any]:
+def serial_map(func: Callable[[Case], Any], cases: Sequence[Case]) -> list[Any]:
     """The default :data:`Mapper`: ``func`` over ``cases`` in this process, in order."""
     return [func(case) for case in cases]
 
@@ -504,6 +514,7 @@ def run_cases(
     window_revs: int | None = 4,
     defect_model: DefectModel | None = None,
     mapper: Mapper | None = None,
+    short_windows: Sequence[int] = (),
 ) -> pd.DataFrame:
     """Indicator rows of every case, with ``case``, ``seed``, ``fault``, ``severity`` and the
     true ``component_true`` / ``planet_true`` columns.
@@ -512,7 +523,10 @@ def run_cases(
     ``defect_model`` (default: ``simulate()``'s own drops) gives the faulty cases' defects.
     ``mapper`` runs the per-case function over the cases (default :func:`serial_map`; the
     CLI passes its process-pool / Dask engine); it must return results in case order, and
-    then the table does not depend on where a case ran.
+    then the table does not depend on where a case ran. With ``short_windows`` the same
+    recordings are also cut into windows of those lengths (carrier revolutions, the
+    pipeline's extractor); their tables are in ``attrs["short_tables"]`` (length →
+    DataFrame), see :mod:`epicycle.rules.window_classes`.
     """
     func = functools.partial(
         _case_table,
@@ -523,13 +537,23 @@ def run_cases(
         extract=extract,
         window_revs=window_revs,
         defect_model=defect_model,
+        short_windows=tuple(int(w) for w in short_windows),
     )
     results = (mapper or serial_map)(func, cases)
-    tables = [t for t in results if t is not None]
+    done = [r for r in results if r is not None]
+    tables = [table for table, _ in done]
     if not tables:
         raise SignalError(f"no case of {len(cases)} gave indicator windows")
     out = pd.concat(tables, ignore_index=True)
     out.attrs["skipped_cases"] = len(results) - len(tables)
+    shorts: dict[int, list[pd.DataFrame]] = {}
+    for _, parts in done:
+        for revs, part in parts.items():
+            shorts.setdefault(revs, []).append(part)
+    if shorts:
+        out.attrs["short_tables"] = {
+            revs: pd.concat(parts, ignore_index=True) for revs, parts in sorted(shorts.items())
+        }
     return out
 
 
@@ -569,6 +593,8 @@ class MonteCarloSettings:
     ``window_revs`` is the indicator window in carrier revolutions; ``None`` takes whole planet
     hunting periods (:func:`epicycle.pipeline.tsa.windows.default_window_revs`). ``duration_s`` is
     lengthened per case, up to 8×, to hold three windows (:func:`case_duration_s`).
+    ``short_windows`` adds limits for records shorter than one window (the window classes of
+    :mod:`epicycle.rules.window_classes`, fitted on the same healthy runs).
     """
 
     runs: int = 80
@@ -579,6 +605,7 @@ class MonteCarloSettings:
     duration_s: float = 8.0
     fs_hz: float = 20480.0
     window_revs: int | None = None
+    short_windows: bool = True
     normalise: bool = False
     pfa_alert: float = 1e-2
     pfa_alarm: float = 1e-3
@@ -620,7 +647,9 @@ def monte_carlo_baseline(
         defect_model=defects,
         mapper=mapper,
     )
-    healthy = run(plan_cases(cfg, st.runs, seed=st.seed))
+    classes = short_window_revs(st.window_for(cfg)) if st.short_windows and extract is None else ()
+    healthy = run(plan_cases(cfg, st.runs, seed=st.seed), short_windows=classes)
+    short_tables = healthy.attrs.pop("short_tables", {})
     faulty = run(
         plan_cases(
             cfg, st.faulty_runs, seed=st.seed + 1, faults=st.faults, severities=st.severities
@@ -658,9 +687,10 @@ def monte_carlo_baseline(
         provenance=prov,
         extractor=extractor,
     )
+    windows = fit_window_docs(short_tables, base, rules=rules)
     both = pd.concat([healthy, faulty], ignore_index=True)
     clf = train_classifier(both, truth_labels(both), list(base.indicators))
-    return base.model_copy(update={"classifier": clf.to_dict()})
+    return base.model_copy(update={"classifier": clf.to_dict(), "windows": windows})
 
 
 def load_range(cfg: GearboxConfig) -> tuple[float, float]:

@@ -34,14 +34,15 @@ indicator is rescaled to ``prior_strength`` ν0 pseudo-observations and updated 
 the machine's healthy windows, so the data dominate once n ≫ ν0 (Murphy 2007); the HI
 correlation is the ν0-weighted mix of prior and data correlations (the posterior mean under an
 inverse-Wishart prior of ν0 degrees of freedom, Gelman et al. 2013 §3.6). Without a prior
-(generic mode) the flat-prior posterior of the data alone is used.
+the flat-prior posterior of the data alone is used. Commissioning on recordings (planetary
+indicators with a gearbox, generic descriptors without) is :mod:`epicycle.rules.commissioning`;
+limits for records shorter than one window are :mod:`epicycle.rules.window_classes`.
 """
 
 from __future__ import annotations
 
 from epicycle.rules.baseline.commission import (
     commission,
-    commission_recordings,
     recording_predictive,
 )
 from epicycle.rules.baseline.fit import (
@@ -68,6 +69,7 @@ from epicycle.rules.baseline.schema import (
     Provenance,
     TailDoc,
     TransformDoc,
+    WindowDoc,
     baseline_from_dict,
     hotelling_limit,
     indicator_columns,
@@ -95,10 +97,10 @@ __all__ = [
     "Provenance",
     "TailDoc",
     "TransformDoc",
+    "WindowDoc",
     "baseline_from_dict",
     "build_baseline",
     "commission",
-    "commission_recordings",
     "detection_rates",
     "health_fusions",
     "health_groups",
