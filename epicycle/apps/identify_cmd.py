@@ -3,7 +3,7 @@
 Reads the configured sensor channels of each recording, averages their positive half-spectra
 (:mod:`epicycle.pipeline.modal`), runs pLSCF with a stabilization diagram and automatic pole
 selection, flags the mesh harmonics and shaft lines at the recording's tacho speed as harmonics,
-and writes the Identify JSON of ARCHITECTURE.md (a valid ``--targets`` for ``epicycle
+and writes the Identify JSON of docs/architecture.md (a valid ``--targets`` for ``epicycle
 calibrate``), with a crossing map: at which rpm of the tacho shaft each listed order meets
 each mode.
 """
@@ -150,7 +150,24 @@ def _rpm_range(cfg: GearboxConfig, seen_rpm: float) -> tuple[float, float]:
 def crossing_map(
     mode_hz: list[float], orders: list[float], shaft: str, rpm_range: tuple[float, float]
 ) -> list[dict[str, Any]]:
-    """Where order ``o`` of ``shaft`` meets each mode: ``rpm = 60 f / o``, inside the range."""
+    """Where order ``o`` of ``shaft`` meets each mode: ``rpm = 60 f / o``, inside the range.
+
+    Parameters
+    ----------
+    mode_hz : list of float
+        Identified natural frequencies, Hz.
+    orders : list of float
+        Orders of ``shaft`` (e.g. the GMF harmonics).
+    shaft : str
+        The shaft the orders refer to (the tacho shaft).
+    rpm_range : tuple of float
+        (lowest, highest) speed of ``shaft`` that counts, rpm.
+
+    Returns
+    -------
+    list of dict
+        ``{"order", "frequency_hz", "rpm", "shaft"}`` per crossing, by rpm then order.
+    """
     out = []
     for o in orders:
         for f in mode_hz:
@@ -181,7 +198,7 @@ def _read_all(
 def _document(
     files: list[str], orders: list[float], names: list[str], result: Any, crossings: list[Any]
 ) -> dict[str, Any]:
-    """The Identify JSON object (ARCHITECTURE.md)."""
+    """The Identify JSON object (docs/architecture.md)."""
     return {
         "method": "oma",
         "recordings": [str(p) for p in files],

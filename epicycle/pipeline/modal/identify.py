@@ -61,7 +61,7 @@ def identify_matrix(
     beta_per_s: float = 0.0,
     dt_s: float | None = None,
 ) -> tuple[list[IdentifiedMode], list[StablePole]]:
-    """pLSCF + stabilization + automatic selection + LSFD on ``h[f, output, reference]``.
+    """Poly-reference LSCF, stabilization, pole selection and LSFD on ``h[f, output, ref]``.
 
     Parameters
     ----------
