@@ -91,6 +91,27 @@ def capped_frames(frames: Iterable[Any], path: Path, limit: int, what: str) -> I
     """``frames``, stopped with a CorruptFileError once more than ``limit`` come out.
 
     A reader that yields more frames than its file has objects (or lines) is looping.
+
+    Parameters
+    ----------
+    frames : iterable
+        The reader's frames (messages, lines, …), passed through unchanged.
+    path : Path
+        The file being read, named in the error.
+    limit : int
+        Most frames the file can hold (its object or line count).
+    what : str
+        What ``limit`` counts (e.g. ``"objects"``), for the error message.
+
+    Yields
+    ------
+    Any
+        The frames of ``frames``, in order, up to ``limit`` of them.
+
+    Raises
+    ------
+    CorruptFileError
+        When frame ``limit + 1`` comes out.
     """
     for count, frame in enumerate(frames, start=1):
         if count > limit:

@@ -119,7 +119,28 @@ def merge_close(marks: list[OrderMark], min_gap: float) -> list[OrderMark]:
 def sideband_marks(
     train: GearTrain, shaft: str, centre: float, half_width: float, count: int = ZOOM_SIDEBANDS
 ) -> list[OrderMark]:
-    """Fault sidebands (sun, planet, ring fault orders of ``shaft``) within ±half_width."""
+    """Fault sidebands (sun, planet, ring fault orders of ``shaft``) within ±half_width.
+
+    Parameters
+    ----------
+    train : GearTrain
+        The gear train giving the fault orders.
+    shaft : str
+        Reference shaft of the orders.
+    centre : float
+        Order the sidebands sit around (a mesh harmonic), in orders of ``shaft``.
+    half_width : float
+        Largest distance (orders) from ``centre`` of a mark.
+    count : int
+        Most sidebands on each side per fault.
+
+    Returns
+    -------
+    list of OrderMark
+        Marks ``centre + k·f`` (k = ±1 … ±count, f a fault order) labelled ``"+k fault"``,
+        of kind ``sun``/``planet``/``ring``, sorted by order; none for a fault whose order
+        is undefined (``shaft`` held still).
+    """
     orders = train.orders(shaft)
     out = []
     for fault in ("sun", "planet", "ring"):

@@ -94,6 +94,26 @@ def render_order_map(
     ``amplitude`` has shape rpm × orders; rows are drawn upwards in rpm (or in time when the
     caller passes times and ``rows_label``), kinematic ``marks`` are labelled as ticks along
     the top edge so that nothing is drawn over the lines themselves.
+
+    Parameters
+    ----------
+    orders : array_like
+        Order axis (orders of ``shaft``, evenly spaced).
+    rpm : array_like
+        Row axis: speed of ``shaft`` (rpm) per row, or times (s) with ``rows_label``.
+    amplitude : array_like
+        Amplitudes, shape rows × orders (any linear unit; drawn in dB re the maximum).
+    shaft : str
+        Reference shaft (axis labels).
+    marks : sequence of OrderMark
+        Kinematic orders labelled along the top edge (those outside the axis are dropped).
+    rows_label : str, optional
+        Label of the row axis; default ``"<shaft> speed [rpm]"``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not saved).
     """
     fig = _figure(9.0, 4.6)
     ax = fig.add_subplot()
@@ -168,6 +188,26 @@ def plot_synchronous_spectrum(
 
     ``zooms``: (centre order, half width, sideband marks) per mesh harmonic; each zoom shows
     the fine spectrum with the sidebands labelled.
+
+    Parameters
+    ----------
+    view : SpectrumView
+        Raw, synchronous and fine spectra (orders, amplitude) and the revolutions averaged.
+    shaft : str
+        Reference shaft of the orders (axis label).
+    unit : str
+        Amplitude unit (e.g. ``"m/s²"``; axis label).
+    marks : sequence of OrderMark
+        Kinematic orders labelled on the full spectrum.
+    zooms : sequence of (float, float, sequence of OrderMark)
+        Centre order, half width (orders) and sideband marks of each zoom, three per row.
+    path : Path
+        Where the figure is written.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     fig = _figure(10.0, 3.4 + 2.6 * math.ceil(len(zooms) / 3))
     grid = fig.add_gridspec(1 + math.ceil(len(zooms) / 3), 3)

@@ -174,7 +174,24 @@ def _default_simulator() -> BlindSimulator:
 def simulate_blind(
     cfg: GearboxConfig, case: BlindCase, st: BlindSettings, simulate: BlindSimulator | None = None
 ) -> Recording:
-    """The record of ``case`` (phenomenological model unless ``simulate`` is given)."""
+    """The record of ``case`` (phenomenological model unless ``simulate`` is given).
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        The gearbox configuration.
+    case : BlindCase
+        Machine and record seeds, regime, fault, severity and planet of the record.
+    st : BlindSettings
+        Speed (rpm) or run-up range (rpm), duration (s), sampling rate (Hz) and SNR (dB).
+    simulate : callable, optional
+        Simulator with the keywords of ``simulate_phenomenological``; default that one.
+
+    Returns
+    -------
+    Recording
+        The simulated record (severity 1 for a healthy case).
+    """
     sim = simulate or _default_simulator()
     return sim(
         cfg,
@@ -233,7 +250,34 @@ def run_machine(
     modes: Sequence[str] = MODES,
     simulate: BlindSimulator | None = None,
 ) -> list[BlindOutcome]:
-    """Commission (when asked) and judge every test case of one machine."""
+    """Commission (when asked) and judge every test case of one machine.
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        The machine's gearbox configuration.
+    prior : Baseline
+        The prior (LPM) baseline: used as is in ``zero-shot`` mode and as the prior of the
+        commissioning.
+    comm : sequence of BlindCase
+        Healthy commissioning records (simulated only in ``commissioned`` mode).
+    tests : sequence of BlindCase
+        Test cases to judge.
+    st : BlindSettings
+        Speed, duration, sampling rate and SNR of the records.
+    rules : RuleSet, optional
+        Decision rules; default :func:`load_rules`.
+    modes : sequence of str
+        Which of ``"zero-shot"`` and ``"commissioned"`` to run.
+    simulate : callable, optional
+        Record simulator; default the phenomenological model.
+
+    Returns
+    -------
+    list of BlindOutcome
+        One outcome per test case, in order; a record the pipeline refuses counts as
+        ``healthy`` in every mode, with the reason kept.
+    """
     rules = rules or load_rules()
     bases = {"zero-shot": prior} if "zero-shot" in modes else {}
     if "commissioned" in modes:

@@ -140,6 +140,23 @@ def commission_window_docs(
     """Window classes of a commissioned baseline: each prior class updated with the machine's
     healthy windows of that length (:func:`~epicycle.rules.baseline.commission`); a class
     without machine windows keeps the prior's limits.
+
+    Parameters
+    ----------
+    tables : Mapping of int to DataFrame
+        The machine's healthy indicator rows per window length (carrier revolutions).
+    prior : Baseline
+        The baseline whose window classes are commissioned.
+    prior_strength : float
+        ν0, the number of machine windows the prior is worth.
+    rules : RuleSet, optional
+        Which indicators feed which HI.
+
+    Returns
+    -------
+    dict of str to WindowDoc
+        Every window class of ``prior`` (same keys): updated when it has at least 3 machine
+        windows of its length, else the prior's.
     """
     out: dict[str, WindowDoc] = {}
     for key, doc in prior.windows.items():

@@ -18,7 +18,28 @@ LEVELS = ("healthy", "alert", "alarm")
 
 
 def event_id(machine: str, source_id: str, key: str, window: int, a: object, b: object) -> str:
-    """Deterministic id of one transition (32 hex digits)."""
+    """Deterministic id of one transition (32 hex digits).
+
+    Parameters
+    ----------
+    machine : str
+        Machine name.
+    source_id : str
+        Identity of the data source (:func:`~epicycle.apps.monitor.daemon.source_identity`).
+    key : str
+        What the event is about (e.g. ``"kind:group"`` of a level transition, or a system
+        event kind).
+    window : int
+        Window index, or the position/counter that orders events of that key.
+    a, b : object
+        From and to of the transition (levels, names, …; ``""`` when unused), taken as text.
+
+    Returns
+    -------
+    str
+        The first 32 hex digits of the SHA-256 of the six fields joined by U+001F; no wall
+        time enters it, so a replay gives the same id.
+    """
     text = "\x1f".join(str(x) for x in (machine, source_id, key, window, a, b))
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 

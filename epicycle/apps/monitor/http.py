@@ -162,7 +162,31 @@ def health_doc(
     source: str,
     finished: bool,
 ) -> dict[str, Any]:
-    """The ``/health`` JSON: status ok | stalled | db_error."""
+    """The ``/health`` JSON: status ok | stalled | db_error.
+
+    Parameters
+    ----------
+    last_block_wall : float or None
+        :func:`time.monotonic` time (s) the last block arrived; ``None`` if none has.
+    stall_s : float
+        Block age (s) above which an unfinished source counts as stalled.
+    lag_s : float
+        How long the last block waited in the queue before processing (s).
+    backlog : int
+        Events not yet delivered, summed over the publishers' outboxes.
+    db_ok : bool
+        Whether the last database write succeeded (``False`` gives ``db_error``).
+    source : str
+        The source URI, reported as is.
+    finished : bool
+        Whether the source has ended (a finished source is never stalled).
+
+    Returns
+    -------
+    dict
+        ``status``, ``last_block_age_s`` (s, ``None`` before the first block), ``lag_s``,
+        ``outbox_backlog``, ``db_ok`` and ``source``.
+    """
     age = None if last_block_wall is None else time.monotonic() - last_block_wall
     stalled = not finished and (age is None or age > stall_s)
     status = "db_error" if not db_ok else ("stalled" if stalled else "ok")

@@ -122,7 +122,32 @@ class Processor:
         value: float | None = None,
         threshold: float | None = None,
     ) -> Event:
-        """A system-stream event with a deterministic id."""
+        """A system-stream event with a deterministic id.
+
+        Parameters
+        ----------
+        kind : str
+            Event kind (``"daemon_start"``, ``"db_error"``, …); also the id's key.
+        key_index : int
+            Position that tells apart events of one kind (run count, source position, …),
+            the id's window field.
+        payload : dict, optional
+            Details of the event (copied).
+        a, b : object
+            Further id fields (e.g. a capture id, a sink and its new state), so distinct
+            events of one kind at one index get distinct ids.
+        t_s : float, optional
+            Recording time (s) of the event; stored relative to the stream's first sample.
+        component, indicator : str, optional
+            What the event concerns, when it concerns one.
+        value, threshold : float, optional
+            A value and the limit it was compared with, when there is one.
+
+        Returns
+        -------
+        Event
+            The ``system`` event, stamped with the current window.
+        """
         return Event(
             self._id(kind, key_index, a, b),
             "system",

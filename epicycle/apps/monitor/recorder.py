@@ -176,7 +176,25 @@ class Recorder(threading.Thread):
     def trigger(
         self, reason: str, t_s: float, post_s: float | None = None, *, from_s: float
     ) -> None:
-        """Capture from ``from_s`` (buffered blocks) until ``post_s`` after ``t_s``."""
+        """Capture from ``from_s`` (buffered blocks) until ``post_s`` after ``t_s``.
+
+        Parameters
+        ----------
+        reason : str
+            Why the capture is taken (``"event"``, ``"transient"``, ``"background"``), kept
+            with the capture.
+        t_s : float
+            Recording time (s) of the trigger.
+        post_s : float, optional
+            How long (s) to keep recording after ``t_s``; default the settings' ``post_s``.
+        from_s : float
+            Recording time (s) from which buffered blocks are written when a capture opens;
+            blocks ending at or before it are dropped.
+
+        Notes
+        -----
+        While a capture is open a new trigger only extends its end.
+        """
         until = t_s + (self.s.post_s if post_s is None else post_s)
         if self._writer is None:
             while self._pre and _span(self._pre[0])[1] <= from_s:

@@ -146,6 +146,25 @@ def commit(
     """One transaction: insert events (ignoring known ids), checkpoint, applied acks.
 
     Returns the number of events actually inserted.
+
+    Parameters
+    ----------
+    con : sqlite3.Connection
+        The events database (autocommit; the transaction is opened here).
+    events : sequence of Event
+        Events to insert; those whose id is already stored are skipped.
+    info : RunInfo
+        Hashes stamped on every inserted event.
+    checkpoint : Checkpoint, optional
+        Source position and processing state to store (replacing the source's previous one).
+    acks_applied : iterable of int
+        Ids of acknowledgement requests to mark applied.
+
+    Returns
+    -------
+    int
+        Number of events inserted (a failed statement rolls the whole transaction back and
+        re-raises).
     """
     now = time.time_ns()
     con.execute("BEGIN IMMEDIATE")
@@ -214,7 +233,24 @@ def event_by_id(con: sqlite3.Connection, eid: str) -> dict[str, Any] | None:
 
 
 def request_ack(con: sqlite3.Connection, eid: str, by: str, comment: str = "") -> int:
-    """Queue an acknowledgement of event ``eid`` for the daemon; returns the request id."""
+    """Queue an acknowledgement of event ``eid`` for the daemon; returns the request id.
+
+    Parameters
+    ----------
+    con : sqlite3.Connection
+        The events database.
+    eid : str
+        Id of the event acknowledged.
+    by : str
+        Who acknowledges it.
+    comment : str
+        Free text kept with the acknowledgement.
+
+    Returns
+    -------
+    int
+        Id of the queued request (``0`` if SQLite gave none).
+    """
     cur = con.execute(
         "INSERT INTO acks (event_id, by, comment, t_wall_ns) VALUES (?, ?, ?, ?)",
         (eid, by, comment, time.time_ns()),
@@ -272,7 +308,23 @@ def add_capture(
     reason: str,
     nbytes: int,
 ) -> None:
-    """Register (or update) a capture file."""
+    """Register (or update) a capture file.
+
+    Parameters
+    ----------
+    con : sqlite3.Connection
+        The events database.
+    capture_id : str
+        Capture id (primary key: an existing row is replaced).
+    path : str
+        Path of the capture file.
+    t0_s, t1_s : float
+        Recording times (s) of the capture's start and end.
+    reason : str
+        Why it was captured (``"event"``, ``"transient"``, ``"background"``).
+    nbytes : int
+        File size (bytes).
+    """
     con.execute(
         "INSERT OR REPLACE INTO captures VALUES (?, ?, ?, ?, ?, ?, 0)",
         (capture_id, path, t0_s, t1_s, reason, nbytes),

@@ -33,6 +33,22 @@ def unbalance(
 
     ``speed_ratio`` is the input speed over the reference speed: unbalance forces grow with
     the square of the speed.
+
+    Parameters
+    ----------
+    draw : MachineDraw
+        The machine's unbalance amplitudes (m/s² at the reference speed) and phases (rad).
+    input_rev : ndarray
+        Input shaft angle (revolutions) per sample.
+    carrier_rev : ndarray
+        Carrier angle (revolutions) per sample.
+    speed_ratio : ndarray
+        Input speed over the reference speed, per sample.
+
+    Returns
+    -------
+    ndarray
+        The acceleration (m/s²) per sample.
     """
     s_phase, c_phase = draw.unbalance_phases_rad
     sq = speed_ratio**2
@@ -51,7 +67,25 @@ def line_pickup(draw: MachineDraw, times_s: FloatArray) -> FloatArray:
 
 
 def pink(n: int, fs_hz: float, rng: np.random.Generator, f_min_hz: float = 1.0) -> FloatArray:
-    """Unit-RMS pink noise (power ∝ 1/f above ``f_min_hz``), by shaping white noise's FFT."""
+    """Unit-RMS pink noise (power ∝ 1/f above ``f_min_hz``), by shaping white noise's FFT.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    fs_hz : float
+        Sampling rate (Hz).
+    rng : numpy.random.Generator
+        Random source.
+    f_min_hz : float
+        Frequency (Hz) below which the power density stays flat (no blow-up at 0 Hz); the
+        mean (0 Hz) is removed.
+
+    Returns
+    -------
+    ndarray
+        ``n`` samples of unit RMS.
+    """
     spec = np.fft.rfft(rng.standard_normal(n))
     f = np.fft.rfftfreq(n, 1.0 / fs_hz)
     spec /= np.sqrt(np.maximum(f, f_min_hz))
@@ -63,7 +97,26 @@ def pink(n: int, fs_hz: float, rng: np.random.Generator, f_min_hz: float = 1.0) 
 def measurement_noise(
     n: int, fs_hz: float, rms: float, pink_share: float, rng: np.random.Generator
 ) -> FloatArray:
-    """Noise of RMS ``rms``: white plus a ``pink_share`` of its power pink."""
+    """Noise of RMS ``rms``: white plus a ``pink_share`` of its power pink.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    fs_hz : float
+        Sampling rate (Hz).
+    rms : float
+        RMS of the result (the signal's unit, e.g. m/s²).
+    pink_share : float
+        Fraction of the noise power that is pink (0 … 1); the rest is white.
+    rng : numpy.random.Generator
+        Random source.
+
+    Returns
+    -------
+    ndarray
+        ``n`` samples of RMS exactly ``rms``.
+    """
     white = rng.standard_normal(n)
     white /= float(np.sqrt(np.mean(white**2)))
     mix = np.sqrt(1.0 - pink_share) * white + np.sqrt(pink_share) * pink(n, fs_hz, rng)

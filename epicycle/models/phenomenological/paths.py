@@ -58,6 +58,22 @@ def planet_weights(
 
     Planet k sits at ring angle ``carrier_rev + planet_angles_rev[k]``; the sensor, fixed on
     the ring, at ``sensor_rev``.
+
+    Parameters
+    ----------
+    window : PassWindow
+        The planet-pass window (width in revolutions, floor gain).
+    carrier_rev : ndarray
+        Carrier angle (revolutions) per sample.
+    planet_angles_rev : ndarray
+        Angular position of each planet on the carrier (revolutions).
+    sensor_rev : float
+        Angular position of the sensor on the ring (revolutions).
+
+    Returns
+    -------
+    ndarray
+        Gains (``floor`` … 1), shape samples × planets.
     """
     pos = carrier_rev[:, None] + np.asarray(planet_angles_rev)[None, :]
     return window.weight(pos - sensor_rev)

@@ -77,6 +77,23 @@ def pulse_signal(
 
     The step function of the bands, corrected at the two samples that straddle each edge to
     the ramp clip((t − t_e)·fs/2 + ½, 0, 1) (the only samples where ramp and step differ).
+
+    Parameters
+    ----------
+    starts_s, ends_s : ndarray
+        Times (s) each band starts and ends, ascending.
+    times_s : ndarray
+        Sample times (s), evenly spaced at ``fs_hz``.
+    fs_hz : float
+        Sampling rate (Hz).
+    edge : str
+        ``"rising"``: high (``HIGH_V``) within the bands, 0 V between; ``"falling"``: the
+        signal inverted.
+
+    Returns
+    -------
+    ndarray
+        The tacho voltage (V) per sample.
     """
     t = np.asarray(times_s, dtype=float)
     level = (
