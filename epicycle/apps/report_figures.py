@@ -1,9 +1,11 @@
 """Figures of one recording's report page, computed with the same pipeline as the diagnosis.
 
-Speed profile, order spectrum with the kinematic orders marked (GMF harmonics, the dominant
-ring-sensor lines of the planet summation, and the sun / planet / ring fault sidebands around
-them — SPEC §2), order map (order × rpm), the carrier TSA with the separated planet and sun
-averages (McFadden 1991), and the findings against their thresholds.
+Speed profile; order spectrum — the frame-mean raw spectrum beside the synchronous average's,
+with zooms on the dominant ring-sensor line of each mesh harmonic and the sun / planet / ring
+fault sidebands around it labelled (SPEC §2); order map (order × rpm, dB re max, the mesh
+lines labelled); the carrier TSA with the planet passes and the separated planet and sun
+averages against their teeth (McFadden 1991); the findings against their thresholds. The
+drawing convention is :mod:`epicycle.apps.plot_convention`.
 """
 
 from __future__ import annotations
@@ -15,40 +17,15 @@ from typing import Any
 
 import numpy as np
 
+from epicycle.apps import plot_convention as pc
 from epicycle.apps import report
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import EpicycleError
 from epicycle.kinematics import GearTrain, dominant_lines, ring_sensor_lines
+from epicycle.pipeline.spectra import OrderMap
 
 log = logging.getLogger(__name__)
-
-#: Fault sidebands marked on each side of a dominant line.
-SIDEBANDS = 2
-
-
-def fault_marks(train: GearTrain, shaft: str, harmonics: int = 3) -> dict[str, list[float]]:
-    """Orders of ``shaft`` to mark: GMF harmonics, dominant lines and fault sidebands."""
-    orders = train.orders(shaft)
-    gmf = orders["gmf"]
-    if gmf is None:
-        return {}
-    carrier = abs(train.ratio("carrier", shaft) - train.ratio("ring", shaft))
-    dominant = [
-        ln.carrier_order * carrier
-        for ln in dominant_lines(ring_sensor_lines(train.stage, harmonics))
-    ]
-    marks: dict[str, list[float]] = {
-        "GMF harmonics": [h * gmf for h in range(1, harmonics + 1)],
-        "dominant ring-sensor lines": dominant,
-    }
-    for fault in ("sun", "planet", "ring"):
-        step = orders[fault]
-        if step:
-            marks[f"{fault} fault sidebands"] = [
-                d + k * step for d in dominant for k in range(-SIDEBANDS, SIDEBANDS + 1) if k
-            ]
-    return marks
 
 
 def write_recording_report(
@@ -104,37 +81,43 @@ def _gearbox_figures(
     train = GearTrain.from_config(cfg)
     t = np.linspace(prof.t_start_s, prof.t_end_s, 2000)
     unit = rec[result.channel].unit
+    top = float(result.spectrum.orders[-1])
+    marks = pc.kinematic_marks(train, prof.shaft, top)
     out = [
         (
             "Speed profile",
             report.plot_speed(t, prof.rpm_at(t), prof.shaft, folder / f"{stem}_speed.png"),
-        ),
-        (
-            "Order spectrum",
-            report.plot_order_spectrum(
-                result.spectrum.orders,
-                result.spectrum.amplitude,
-                prof.shaft,
-                unit,
-                fault_marks(train, prof.shaft),
-                folder / f"{stem}_orders.png",
-            ),
-        ),
+        )
     ]
+    view = spectrum_view(result)
+    if view is not None:
+        out.append(
+            (
+                "Order spectrum: raw and synchronous, zoomed around the mesh harmonics",
+                report.plot_synchronous_spectrum(
+                    view,
+                    prof.shaft,
+                    unit,
+                    marks,
+                    mesh_zooms(train, prof.shaft, top),
+                    folder / f"{stem}_orders.png",
+                ),
+            )
+        )
     if result.order_map is not None:
-        omap = result.order_map
-        span = float(np.ptp(omap.rpm))
-        if span > 0 and omap.rpm.size > 8:
-            omap = omap.binned(span / 40)
+        omap = display_order_map(result.order_map)
+        by_time = not varies_in_speed(omap)
         out.append(
             (
                 "Order map",
                 report.plot_order_map(
                     omap.orders,
-                    omap.rpm,
+                    omap.time_s if by_time else omap.rpm,
                     omap.amplitude,
                     prof.shaft,
                     folder / f"{stem}_ordermap.png",
+                    marks,
+                    "time [s]" if by_time else None,
                 ),
             )
         )
@@ -146,6 +129,73 @@ def _gearbox_figures(
                 report.plot_averages(averages, unit, folder / f"{stem}_averages.png"),
             )
         )
+    return out
+
+
+#: Rows of the order map of a run-up (rpm bins).
+MAP_RPM_ROWS = 40
+#: Mesh harmonics zoomed in the order-spectrum figure.
+ZOOM_HARMONICS = 3
+
+
+#: Relative speed span below which a map is drawn against time (stationary operation).
+STATIONARY_SPAN = 0.05
+
+
+def varies_in_speed(omap: OrderMap) -> bool:
+    """Whether the frames span more than :data:`STATIONARY_SPAN` of their mean speed."""
+    mean = float(np.mean(np.abs(omap.rpm))) if omap.rpm.size else 0.0
+    return mean > 0 and float(np.ptp(omap.rpm)) > STATIONARY_SPAN * mean
+
+
+def display_order_map(omap: OrderMap) -> OrderMap:
+    """The map as drawn: a run-up's frames RMS-averaged in :data:`MAP_RPM_ROWS` rpm bins.
+
+    Averaging the frames of one speed bin (power mean) steadies the noise floor so that a
+    line one order bin wide stands out as a line (Brandt 2011, *Noise and Vibration
+    Analysis*, §12). Stationary maps keep their frames (drawn against time).
+    """
+    if varies_in_speed(omap) and omap.rpm.size > 8:
+        return omap.binned(float(np.ptp(omap.rpm)) / MAP_RPM_ROWS)
+    return omap
+
+
+def spectrum_view(result: Any) -> report.SpectrumView | None:
+    """Raw (frame-mean), synchronous-average and fine spectra of an ``OrdersResult``."""
+    from epicycle.pipeline.tsa import averages as tsa
+
+    sig, omap = result.signal, result.order_map
+    if sig is None or omap is None or sig.n_revs < 2:
+        return None
+    top = float(result.spectrum.orders[-1])
+    raw = np.sqrt(np.mean(omap.amplitude**2, axis=0))
+    avg = tsa.synchronous_average(sig).samples
+    coeffs = np.fft.rfft(avg) / avg.size
+    orders = np.arange(coeffs.size, dtype=np.float64)
+    amp = 2.0 * np.abs(coeffs)
+    keep = (orders <= top) & (orders > 0)
+    return report.SpectrumView(
+        raw=(omap.orders, raw),
+        synchronous=(orders[keep], amp[keep]),
+        fine=(result.spectrum.orders, result.spectrum.amplitude),
+        revolutions=int(sig.n_revs),
+    )
+
+
+def mesh_zooms(
+    train: GearTrain, shaft: str, max_order: float
+) -> list[tuple[float, float, list[pc.OrderMark]]]:
+    """Zooms on the dominant ring-sensor line of each mesh harmonic, fault sidebands labelled."""
+    half = pc.zoom_span(train, shaft)
+    carrier = abs(train.ratio("carrier", shaft) - train.ratio("ring", shaft))
+    marks = pc.kinematic_marks(train, shaft, max_order)
+    out = []
+    for line in dominant_lines(ring_sensor_lines(train.stage, ZOOM_HARMONICS)):
+        centre = line.carrier_order * carrier
+        if centre > max_order:
+            break
+        labels = [m for m in marks if abs(m.order - centre) <= half]
+        out.append((centre, half, labels + pc.sideband_marks(train, shaft, centre, half)))
     return out
 
 
@@ -168,7 +218,7 @@ def diagnosis_angle_deg(diagnosis: Mapping[str, Any]) -> float | None:
 
 def _averages(
     rec: Recording, cfg: GearboxConfig, channel: str, prof: Any, judged_angle_deg: float | None
-) -> dict[str, np.ndarray]:
+) -> list[report.AverageTrace]:
     """Carrier, planet and sun averages, separated at the angle the diagnosis used."""
     from epicycle.pipeline.indicator_table import separation_angle_deg
     from epicycle.pipeline.resample import order_track
@@ -187,17 +237,20 @@ def _averages(
         train=train,
     )
     if sig.n_revs < 2:
-        return {}
+        return []
     carrier = tsa.carrier_tsa(sig, stage)
-    out = {"carrier TSA": carrier.samples}
     angle = judged_angle_deg
     if angle is None:
         configured = [s.angle_deg for s in cfg.sensors if s.channel == channel]
-        phase = tsa.planet_pass_phase(carrier, stage)
+        phase = tsa.planet_pass_phase(carrier, stage, 6.0 * m)
         angle = separation_angle_deg(phase, configured[0] if configured else None)
+    passes = tuple(float(p) for p in tsa.pass_angles_rev(stage, angle))
+    out = [report.AverageTrace("carrier TSA", carrier.samples, carrier.teeth, passes)]
     planets, sun = tsa.separate(sig, stage, angle)
-    out.update({f"planet {i + 1}": p.samples for i, p in enumerate(planets)})
-    out["sun"] = sun.samples
+    out += [
+        report.AverageTrace(f"planet {i + 1}", p.samples, p.teeth) for i, p in enumerate(planets)
+    ]
+    out.append(report.AverageTrace("sun", sun.samples, sun.teeth))
     return out
 
 

@@ -72,6 +72,11 @@ log = logging.getLogger(__name__)
 
 #: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
 SAMPLES_PER_TOOTH = 12
+#: Low-pass of the carrier-angle tracking where it cannot decimate (``order_track``'s
+#: ``anti_alias``). Off: on the LPM the planet evidence leans on its kHz band folded into the
+#: fault orders (band-limited, a planet-1 spall reads 22/15/28 dB on planets 1/2/3 instead of
+#: 7/5/6 dB). On once the evidence is read where impacts ring (issue #17 item 1).
+PLANETARY_ANTI_ALIAS = False
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
 
@@ -316,7 +321,8 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
 
     A warning when the sideband estimate disagrees; the envelope fallback is biased by the
     rigid-body ring motion by tens of degrees (:func:`.tsa.planet_pass_phase`; 37–57° on
-    correctly configured LPM bench run-ups), so its disagreement is only logged (info).
+    correctly configured LPM bench run-ups), so its disagreement is only logged (info). A ring
+    defect pulls the estimate towards itself (17–25° on LPM ring spalls): the message says so.
     """
     off = tsa.phase_mismatch_deg(phase.sensor_angle_deg, config_deg, n)
     if phase.modulation < MIN_PASS_MODULATION or off <= PASS_PHASE_TOLERANCE_DEG:
@@ -327,7 +333,8 @@ def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -
         "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
         "phase of the data (%.1f° from the %s, modulation %.2f%s): check [[sensors]] "
         "angle_deg (carrier frame at the first tacho pulse) and the tacho reference, "
-        "planet separation depends on it",
+        "planet separation depends on it (a localised ring defect also pulls this phase "
+        "towards itself)",
         config_deg,
         off,
         360.0 / n,
@@ -356,7 +363,7 @@ def _window_averages(
     """Carrier TSA, separated planet and sun averages and the evidence of one window."""
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
-    phase = tsa.planet_pass_phase(carrier, st)
+    phase = tsa.planet_pass_phase(carrier, st, ctx.max_order)
     beta = _sensor_angle(phase, ctx, state)
     planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
@@ -598,6 +605,7 @@ def track_carrier(
         samples_per_rev=ctx.samples_per_rev,
         max_order=ctx.max_order,
         train=ctx.train,
+        anti_alias=PLANETARY_ANTI_ALIAS,
     )
     return ang, profile, ctx
 

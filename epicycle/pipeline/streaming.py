@@ -44,6 +44,7 @@ from epicycle.errors import SignalError
 
 # named imports: the package attribute ``epicycle.pipeline.indicators`` is the function
 from epicycle.pipeline.indicator_table import (
+    PLANETARY_ANTI_ALIAS,
     IndicatorState,
     PlanetaryContext,
     default_report_shaft,
@@ -350,6 +351,7 @@ class IndicatorStream:
                 samples_per_rev=ctx.samples_per_rev,
                 max_order=ctx.max_order,
                 train=ctx.train,
+                anti_alias=PLANETARY_ANTI_ALIAS,
             )
         except SignalError as err:
             log.warning("stream segment %.1f–%.1f s skipped: %s", core_lo, core_hi, err)
