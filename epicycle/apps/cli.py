@@ -23,6 +23,7 @@ log = logging.getLogger("epicycle")
 SUBCOMMANDS = (
     "epicycle.apps.kinematics_cmd",
     "epicycle.apps.orders_cmd",
+    "epicycle.apps.view_cmd",
     "epicycle.apps.modal_cmd",
     "epicycle.apps.calibrate_cmd",
     "epicycle.apps.simulate_cmd",

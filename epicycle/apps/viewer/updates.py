@@ -1,0 +1,149 @@
+"""Viewer updates (no rerun here) and the bounded queue between producer and rerun thread.
+
+The producer must never wait on the viewer when it is a live pipeline: rerun 0.41's
+``log()`` blocks when the viewer lags (research/daemon-viewer.md §2). The queue therefore
+keeps at most ``maxsize`` light updates, keeps only the latest pending *heavy* update per
+entity (an order-map image supersedes the one before it), and counts what it drops.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from epicycle.core import FloatArray
+
+
+@dataclass(frozen=True)
+class Stamp:
+    """Where an update sits on the three timelines.
+
+    ``time_s`` is the recording's clock (s), ``carrier_mrev`` the carrier angle in integer
+    milli-revolutions, ``window`` the indicator window index (``None`` off that timeline).
+    """
+
+    time_s: float
+    carrier_mrev: int
+    window: int | None = None
+
+
+@dataclass(frozen=True)
+class MapImage:
+    """An order-map image: uint16 depth = (dB + range) · ``meter`` (0 = no data yet)."""
+
+    path: str
+    stamp: Stamp
+    depth: np.ndarray
+    meter: float
+    heavy: bool = True
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A 2-D polyline (spectrum) drawn in a 2-D view: x and y in view units."""
+
+    path: str
+    stamp: Stamp
+    x: FloatArray
+    y: FloatArray
+    heavy: bool = True
+
+
+@dataclass(frozen=True)
+class Marks:
+    """Static labelled vertical lines at ``x`` from ``y0`` to ``y1`` (order marks)."""
+
+    path: str
+    x: FloatArray
+    labels: tuple[str, ...]
+    y0: float
+    y1: float
+    heavy: bool = False
+
+
+@dataclass(frozen=True)
+class Series:
+    """Scalar rows of one entity, sent as columns (one row per stamp)."""
+
+    path: str
+    stamps: tuple[Stamp, ...]
+    values: FloatArray
+    heavy: bool = False
+
+
+@dataclass(frozen=True)
+class Event:
+    """One event-log row (level: ``"INFO"``, ``"WARN"`` (alert), ``"ERROR"`` (alarm))."""
+
+    path: str
+    stamp: Stamp
+    text: str
+    level: str
+    heavy: bool = False
+
+
+Update = MapImage | Curve | Marks | Series | Event
+
+
+@dataclass
+class DropCounts:
+    """Updates dropped by the queue: heavy ones superseded, light ones refused when full."""
+
+    heavy: int = 0
+    light: int = 0
+
+
+@dataclass
+class UpdateQueue:
+    """Bounded queue: ``maxsize`` light updates plus the latest heavy update per entity.
+
+    ``put`` never blocks unless ``lossless`` (a recorded file written to ``--save`` must be
+    complete, and there nobody waits on the producer).
+    """
+
+    maxsize: int = 1024
+    lossless: bool = False
+    drops: DropCounts = field(default_factory=DropCounts)
+    _items: deque[Update] = field(default_factory=deque)
+    _cond: threading.Condition = field(default_factory=threading.Condition)
+    _closed: bool = False
+
+    def put(self, update: Update) -> None:
+        """Queue ``update``; replaces a pending heavy update of the same entity."""
+        with self._cond:
+            if self._closed:
+                raise RuntimeError("update queue is closed")
+            if self.lossless:
+                while len(self._items) >= self.maxsize:
+                    self._cond.wait()
+            elif update.heavy:
+                for i, old in enumerate(self._items):
+                    if old.heavy and old.path == update.path:
+                        del self._items[i]
+                        self.drops.heavy += 1
+                        break
+            elif sum(not u.heavy for u in self._items) >= self.maxsize:
+                self.drops.light += 1
+                return
+            self._items.append(update)
+            self._cond.notify_all()
+
+    def get(self) -> Update | None:
+        """Next update, waiting for one; ``None`` once closed and drained."""
+        with self._cond:
+            while not self._items and not self._closed:
+                self._cond.wait()
+            if not self._items:
+                return None
+            item = self._items.popleft()
+            self._cond.notify_all()
+            return item
+
+    def close(self) -> None:
+        """No more puts; ``get`` drains what is left, then returns ``None``."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()

@@ -1,0 +1,193 @@
+"""``epicycle view``: the bounded queue, a saved .rrd read back, the live gRPC path."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from epicycle.apps.viewer.content import map_update_count
+from epicycle.apps.viewer.updates import Event, MapImage, Stamp, UpdateQueue
+
+S0 = Stamp(0.0, 0)
+
+
+def _image(path: str = "/orders/map") -> MapImage:
+    return MapImage(path, S0, np.zeros((2, 2), dtype=np.uint16), 1.0)
+
+
+def _event(i: int) -> Event:
+    return Event("/events", Stamp(float(i), i), f"e{i}", "INFO")
+
+
+def test_queue_keeps_latest_heavy_and_counts_drops() -> None:
+    q = UpdateQueue(maxsize=3)
+    first, second = _image(), _image()
+    q.put(first)
+    q.put(_event(0))
+    q.put(second)  # supersedes the pending image
+    q.put(_image("/other"))  # another entity: kept
+    for i in range(1, 5):
+        q.put(_event(i))  # light updates beyond 3 are refused
+    assert q.drops.heavy == 1
+    assert q.drops.light == 2
+    q.close()
+    got = []
+    while (u := q.get()) is not None:
+        got.append(u)
+    assert [u.path for u in got].count("/orders/map") == 1
+    assert any(u is second for u in got)
+    assert not any(u is first for u in got)
+    assert [u.text for u in got if isinstance(u, Event)] == ["e0", "e1", "e2"]
+
+
+def test_lossless_queue_waits_for_the_consumer() -> None:
+    q = UpdateQueue(maxsize=2, lossless=True)
+    n = 50
+    out: list[str] = []
+
+    def consume() -> None:
+        while (u := q.get()) is not None:
+            assert isinstance(u, Event)
+            out.append(u.text)
+            time.sleep(0.001)
+
+    t = threading.Thread(target=consume)
+    t.start()
+    for i in range(n):
+        q.put(_event(i))
+    q.close()
+    t.join(timeout=10)
+    assert out == [f"e{i}" for i in range(n)]
+    assert q.drops.heavy == q.drops.light == 0
+
+
+def test_map_update_count_follows_the_budget() -> None:
+    # a 100 × 500 uint16 image is 100 kB; the budget keeps half of it for the map images
+    assert map_update_count(100, 500, 10_000_000) == 50
+    assert map_update_count(100, 500, 10**12) == 100  # at most one update per frame
+    assert map_update_count(100, 500, 1) == 1
+
+
+def _rerun_cli() -> str:
+    exe = Path(sys.executable).with_name("rerun")
+    found = str(exe) if exe.exists() else shutil.which("rerun")
+    if not found:
+        pytest.skip("rerun CLI not installed (extra `viewer`)")
+    return found
+
+
+@pytest.fixture(scope="module")
+def bench_csv(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from epicycle.acquisition import write
+    from tests.apps.test_orders_cmd import _bench_recording
+
+    path = tmp_path_factory.mktemp("view") / "runup.csv"
+    write(_bench_recording(6.0), path)
+    return path
+
+
+def _view(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "epicycle.apps.cli", "view", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+
+
+def test_saved_rrd_verifies_and_reads_back(bench_csv: Path, tmp_path: Path) -> None:
+    rr = pytest.importorskip("rerun")
+    cli = _rerun_cli()
+    out = tmp_path / "view.rrd"
+    res = _view(str(bench_csv), "--config", "configs/minimal.toml", "--save", str(out))
+    assert res.returncode == 0, res.stderr
+    verify = subprocess.run([cli, "rrd", "verify", str(out)], capture_output=True, timeout=120)
+    assert verify.returncode == 0, verify.stderr
+
+    rows: Counter[str] = Counter()
+    timelines: dict[str, set[str]] = {}
+    static: set[str] = set()
+    depth = None
+    for chunk in rr.chunk.RrdReader(out).stream():
+        path = str(chunk.entity_path)
+        rows[path] += chunk.num_rows
+        timelines.setdefault(path, set()).update(chunk.timeline_names)
+        if chunk.is_static:
+            static.add(path)
+        if path == "/orders/map":
+            batch = chunk.to_record_batch()
+            fmt = batch.column("DepthImage:format").to_pylist()[-1][0]
+            buf = batch.column("DepthImage:buffer").to_pylist()[-1][0]
+            depth = np.frombuffer(bytes(buf), dtype=np.uint16).reshape(fmt["height"], -1)
+    # 6 s run-up, 2→3 carrier rev/s = 15 revolutions; map frames of 1 rev (15 // 8 = 1)
+    map_rows = 14
+    assert rows["/orders/map"] == map_rows  # budget large: one update per frame
+    assert rows["/orders/spectrum"] == map_rows
+    assert rows["/speed/rpm"] == 60  # 10 rows per second over the profile's 6 s
+    assert rows["/speed/quality"] == 1
+    indicators = sorted(p for p in rows if p.startswith("/indicators/"))
+    assert "/indicators/tsa_fm4" in indicators
+    assert "/indicators/planet3_na4" in indicators
+    # one row per 2-revolution window: 15 whole revolutions → 7 windows
+    assert {rows[p] for p in indicators} == {7}
+    assert rows["/events"] == 1  # no baseline: one system event, no sensor finding
+    assert static == {"/__properties", "/orders/map/marks", "/orders/spectrum/marks"}
+    assert {"time", "carrier_mrev"} <= timelines["/orders/map"]
+    assert {"time", "carrier_mrev", "window"} <= timelines["/indicators/tsa_fm4"]
+    # the last map image is complete (no empty rows); in every frame the brightest column is
+    # order 66, the 2.0 m/s² line (1-revolution frames: 1-order columns from order 0), and
+    # order 63 (0.8 m/s², -8 dB) is 8 dB · meter below it
+    assert depth is not None
+    assert depth.shape == (map_rows, 206)
+    assert np.all(depth.max(axis=1) > 0)
+    assert set(np.argmax(depth, axis=1)) == {66}
+    meter = (65535 - 1) / 60.0
+    drop_db = (depth[:, 66].astype(float) - depth[:, 63]) / meter
+    np.testing.assert_allclose(drop_db, 20 * np.log10(2.0 / 0.8), atol=1.0)
+    assert "order-map updates" in res.stdout
+    assert "dropped 0" in res.stdout
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_connect_to_a_test_receiver(bench_csv: Path) -> None:
+    pytest.importorskip("rerun")
+    cli = _rerun_cli()
+    port = _free_port()
+    recv = subprocess.Popen(
+        [cli, "--test-receive", "--bind", "127.0.0.1", "--port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        url = f"rerun+http://127.0.0.1:{port}/proxy"
+        res = _view(str(bench_csv), "--config", "configs/minimal.toml", "--connect", url)
+        assert res.returncode == 0, res.stderr
+        assert "dropped 0" in res.stdout
+        _, err = recv.communicate(timeout=60)
+        assert recv.returncode == 0, err
+    finally:
+        if recv.poll() is None:
+            recv.kill()
+            recv.wait()
