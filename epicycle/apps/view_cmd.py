@@ -23,7 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", help="show a recording's order map, speed, indicators in rerun")
     p.add_argument("file", help="recording (any supported format)")
     p.add_argument("--config", required=True, help="gearbox config (TOML)")
-    p.add_argument("--baseline", default=None, help="healthy baseline JSON (for the events)")
+    p.add_argument(
+        "--baseline", default=None, help="healthy baseline JSON (rules, limits and events)"
+    )
+    p.add_argument("--rules", default=None, help="rules TOML (default: shipped rules)")
     out = p.add_mutually_exclusive_group(required=True)
     out.add_argument("--save", default=None, help="write an .rrd file")
     out.add_argument("--connect", default=None, help="gRPC URL of a running rerun viewer")
@@ -65,9 +68,10 @@ def run(args: argparse.Namespace) -> int:
     from epicycle.apps.viewer.updates import UpdateQueue
     from epicycle.kinematics import GearTrain
     from epicycle.pipeline.indicator_table import indicators
-    from epicycle.rules import diagnose, load_baseline
+    from epicycle.rules import diagnose, load_baseline, load_rules
+    from epicycle.rules.diagnosis import judged_series
     from epicycle.rules.extract import extract_indicators
-    from epicycle.rules.sensor_health import check_recording
+    from epicycle.rules.sensor_health import blocked_sensors, check_recording
 
     if not args.save_budget_mb > 0:
         raise ConfigError("--save-budget-mb", f"must be positive, got {args.save_budget_mb}")
@@ -79,8 +83,14 @@ def run(args: argparse.Namespace) -> int:
         # the baseline's own windows and settings, so trends and events match its levels
         base = load_baseline(args.baseline)
         table = extract_indicators(rec, cfg, base)
-        diag = diagnose(rec, cfg, baseline=base, table=table)
+        rules = load_rules(args.rules) if args.rules else load_rules()
+        diag = diagnose(rec, cfg, baseline=base, rules=rules, table=table)
         events = events_of(diag, diag.sensor_findings)
+        bad = blocked_sensors(list(diag.sensor_findings))
+        trends = [
+            content.Trend(j.name, j.values, j.alert, j.alarm)
+            for j in judged_series(table, base, rules, bad)
+        ]
     else:
         table = (
             extract_indicators(rec, cfg)
@@ -88,17 +98,18 @@ def run(args: argparse.Namespace) -> int:
             else indicators(rec, cfg, speed=result.profile, window_revs=WINDOW_REVS)
         )
         events = events_of(None, check_recording(rec, cfg))
+        trends = content.table_trends(table)
     budget = int(args.save_budget_mb * 1024 * 1024)
-    plan = content.plan(result, table, len(events), budget)
+    plan = content.plan(result, table, trends, len(events), budget)
     queue = UpdateQueue(lossless=True)
     sink = RerunSink(
         queue,
         save=Path(args.save) if args.save else None,
         connect=args.connect,
-        indicator_paths=[f"/indicators/{n}" for n in plan.indicators],
+        indicator_paths=list(plan.indicators),
     )
     try:
-        for u in content.updates(result, train, table, events, budget_bytes=budget):
+        for u in content.updates(result, train, table, trends, events, budget_bytes=budget):
             queue.put(u)
     finally:
         sink.close()

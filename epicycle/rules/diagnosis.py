@@ -237,6 +237,66 @@ def judge_table(
     return out
 
 
+@dataclass(frozen=True)
+class JudgedSeries:
+    """One series a rule judges, per window, with its on levels (for trends with limits).
+
+    ``values`` is NaN where the rule's gates close (drawn as gaps); ``alert`` and ``alarm``
+    are the on levels of each window's operating bin, in the series' unit.
+    """
+
+    group: str
+    name: str
+    values: NDArray[np.float64]
+    alert: NDArray[np.float64]
+    alarm: NDArray[np.float64]
+
+
+def judged_series(
+    table: pd.DataFrame,
+    base: Baseline | None,
+    rules: RuleSet,
+    bad_sensors: Sequence[str] = (),
+) -> list[JudgedSeries]:
+    """Every series :func:`judge_table` judges, with the levels it judges them against.
+
+    Parameters
+    ----------
+    table : DataFrame
+        Indicator table, one row per window.
+    base : Baseline, optional
+        Healthy baseline (levels that refer to it need it).
+    rules : RuleSet
+        Decision rules.
+    bad_sensors : sequence of str
+        Channels whose sensor check failed (their windows are gated).
+
+    Returns
+    -------
+    list of JudgedSeries
+        One per (group, series), in the rules' group order.
+    """
+    out = []
+    for group in rules.groups(table.columns).values():
+        rule = group.rule
+        if not rule.enabled:
+            continue
+        gates = decide.gate_mask(table, rule.gates, bad_sensors)
+        for name, values, bins in _series(table, base, group):
+            per_bin = {str(b): _levels(base, rule, name, str(b)) for b in np.unique(bins)}
+            levels = [per_bin[str(b)] for b in bins]
+            out.append(
+                JudgedSeries(
+                    group.key,
+                    name,
+                    np.where(gates, np.asarray(values, dtype=np.float64), np.nan),
+                    np.array([lv.alert_on for lv in levels], dtype=np.float64),
+                    np.array([lv.alarm_on for lv in levels], dtype=np.float64),
+                )
+            )
+    return out
+
+
 # --------------------------------------------------------------------------- diagnosis
 
 

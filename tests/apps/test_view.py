@@ -191,3 +191,83 @@ def test_connect_to_a_test_receiver(bench_csv: Path) -> None:
         if recv.poll() is None:
             recv.kill()
             recv.wait()
+
+
+def _noisy_csv(path: Path, noise: float, seed: int) -> Path:
+    from epicycle.acquisition import write
+    from epicycle.core import Recording
+    from tests.apps.test_orders_cmd import _bench_recording
+
+    rec = _bench_recording(6.0)
+    acc = rec["acc_ring"]
+    rng = np.random.default_rng(seed)
+    noisy = acc.with_samples(acc.samples + rng.normal(0.0, noise, acc.n_samples))
+    write(Recording([rec["tacho"], noisy], source=path.name), path)
+    return path
+
+
+def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
+    rr = pytest.importorskip("rerun")
+    from epicycle.rules import load_baseline
+
+    healthy = [str(_noisy_csv(tmp_path / f"h{s}.csv", 0.3, s)) for s in range(3)]
+    base_path = tmp_path / "base.json"
+    built = subprocess.run(
+        [
+            *(sys.executable, "-m", "epicycle.apps.cli", "baseline"),
+            *("--config", "configs/minimal.toml", "--from-recordings", *healthy),
+            *("--window-revs", "2", "--out", str(base_path)),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert built.returncode == 0, built.stderr
+    base = load_baseline(base_path)
+    # a machine five times noisier than its commissioning runs
+    faulty = _noisy_csv(tmp_path / "faulty.csv", 1.5, 9)
+    out = tmp_path / "faulty.rrd"
+    res = _view(str(faulty), "--config", "configs/minimal.toml", "--baseline", str(base_path))
+    assert res.returncode == 2  # --save or --connect is required
+    res = _view(
+        str(faulty), "--config", "configs/minimal.toml", "--baseline", str(base_path), "--save",
+        str(out),
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    rows: Counter[str] = Counter()
+    values: dict[str, list[float]] = {}
+    texts: list[tuple[str, str]] = []
+    for chunk in rr.chunk.RrdReader(out).stream():
+        path = str(chunk.entity_path)
+        rows[path] += chunk.num_rows
+        batch = chunk.to_record_batch()
+        if "Scalars:scalars" in batch.schema.names:
+            values.setdefault(path, []).extend(
+                v[0] for v in batch.column("Scalars:scalars").to_pylist()
+            )
+        if path == "/events":
+            texts += zip(
+                (v[0] for v in batch.column("TextLog:level").to_pylist()),
+                (v[0] for v in batch.column("TextLog:text").to_pylist()),
+                strict=True,
+            )
+    # 6 s at 2→3 rev/s: 15 whole carrier revolutions in 2-revolution windows, minus the
+    # baseline extractor's edge handling → one row per window, the same for every trend
+    n_win = rows["/indicators/hi_unknown"]
+    assert n_win >= 5
+    for suffix in ("", "/alert", "/alarm"):
+        assert rows[f"/indicators/hi_unknown{suffix}"] == n_win
+    # the limits drawn are the baseline's own levels of the fused health indicator
+    np.testing.assert_allclose(
+        values["/indicators/hi_unknown/alert"], base.level("hi:unknown", "alert")
+    )
+    np.testing.assert_allclose(
+        values["/indicators/hi_unknown/alarm"], base.level("hi:unknown", "alarm")
+    )
+    hi = np.array(values["/indicators/hi_unknown"])
+    assert np.nanmin(hi) > base.level("hi:unknown", "alarm")
+    # one log row per event: the verdict, then one per finding
+    assert texts[0] == ("INFO", "verdict: alarm")
+    assert len(texts) == rows["/events"] >= 2
+    assert all(level == "ERROR" and text.startswith("alarm: ") for level, text in texts[1:])

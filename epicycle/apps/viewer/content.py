@@ -35,6 +35,21 @@ _DEPTH_TOP = 65535
 
 
 @dataclass(frozen=True)
+class Trend:
+    """One indicator trend, a value per window, with its alert and alarm levels if judged."""
+
+    name: str
+    values: np.ndarray
+    alert: np.ndarray | None = None
+    alarm: np.ndarray | None = None
+
+    @property
+    def path(self) -> str:
+        """Entity path (``hi:sun`` → ``/indicators/hi_sun``)."""
+        return "/indicators/" + self.name.replace(":", "_").replace("/", "_")
+
+
+@dataclass(frozen=True)
 class ViewPlan:
     """Row counts the updates will produce (also what the tests read back)."""
 
@@ -70,19 +85,31 @@ def indicator_names(table: pd.DataFrame) -> tuple[str, ...]:
     )
 
 
-def plan(result: OrdersResult, table: pd.DataFrame, n_events: int, budget_bytes: int) -> ViewPlan:
+def table_trends(table: pd.DataFrame) -> list[Trend]:
+    """Trends of the :func:`indicator_names` columns of ``table``, without levels."""
+    return [Trend(n, table[n].to_numpy(dtype=np.float64)) for n in indicator_names(table)]
+
+
+def plan(
+    result: OrdersResult,
+    table: pd.DataFrame,
+    trends: list[Trend],
+    n_events: int,
+    budget_bytes: int,
+) -> ViewPlan:
     """Row counts of :func:`updates` for these inputs."""
     omap = result.order_map
     rows = 0 if omap is None else omap.rpm.size
     cols = 0 if omap is None else pc.peak_hold_columns(omap.orders, omap.amplitude)[0].size
     n_up = 0 if omap is None else map_update_count(rows, cols, budget_bytes)
-    return ViewPlan(n_up, rows, cols, indicator_names(table), len(table), n_events)
+    return ViewPlan(n_up, rows, cols, tuple(t.path for t in trends), len(table), n_events)
 
 
 def updates(
     result: OrdersResult,
     train: GearTrain | None,
     table: pd.DataFrame,
+    trends: list[Trend],
     events: list[tuple[str, str]],
     *,
     budget_bytes: int = SAVE_BUDGET_BYTES,
@@ -97,6 +124,8 @@ def updates(
         Gear train (order marks; ``None`` in generic mode).
     table : DataFrame
         Indicator table (one row per window, ``t_end_s`` column).
+    trends : list of Trend
+        Indicator trends, one value per row of ``table``.
     events : list of (level, text)
         Event-log rows, logged at the end of the recording.
     budget_bytes : int
@@ -130,7 +159,7 @@ def updates(
             stamp = Stamp(float(omap.time_s[end - 1]), int(mrev[end - 1]))
             yield MapImage("/orders/map", stamp, image.copy(), meter)
             yield Curve("/orders/spectrum", stamp, orders, -np.nan_to_num(db[end - 1], nan=lo))
-    yield from _indicators(prof, train, table)
+    yield from _indicators(prof, train, table, trends)
     t_end = prof.t_end_s
     stamp = Stamp(t_end, int(carrier_mrev(prof, train, np.array([t_end]))[0]))
     for level, text in events:
@@ -147,13 +176,17 @@ def _speed(prof: SpeedProfile, train: GearTrain | None) -> Iterator[Update]:
 
 
 def _indicators(
-    prof: SpeedProfile, train: GearTrain | None, table: pd.DataFrame
+    prof: SpeedProfile, train: GearTrain | None, table: pd.DataFrame, trends: list[Trend]
 ) -> Iterator[Update]:
     if table.empty or "t_end_s" not in table:
         return
     t = table["t_end_s"].to_numpy(dtype=np.float64)
     mrev = carrier_mrev(prof, train, t)
     stamps = tuple(Stamp(float(a), int(b), i) for i, (a, b) in enumerate(zip(t, mrev, strict=True)))
-    for name in indicator_names(table):
+    for tr in trends:
         # NaN (gated window) stays NaN: the trend draws a gap
-        yield Series(f"/indicators/{name}", stamps, table[name].to_numpy(dtype=np.float64))
+        yield Series(tr.path, stamps, tr.values)
+        if tr.alert is not None:
+            yield Series(tr.path + "/alert", stamps, tr.alert)
+        if tr.alarm is not None:
+            yield Series(tr.path + "/alarm", stamps, tr.alarm)
