@@ -24,6 +24,8 @@ STATIONARY_RPM = 1498.5
 RUNUP_RPM = (600.0, 1500.0)
 #: Load of the demo fleet, N·m.
 LOAD_NM = 300.0
+#: Order-map budget of ``demo.rrd`` (the whole file stays under 50 MB), bytes.
+DEMO_VIEW_BUDGET_BYTES = 40 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -128,6 +130,33 @@ def truth_table(paths: list[Path], diagnosis_json: Path) -> str:
     return "\n".join(rows)
 
 
+def save_demo_view(paths: list[Path], cfg_path: Path, baseline: Path, out: Path) -> Path | None:
+    """``demo.rrd``: the rerun view of the planet-spall run-up (None without rerun-sdk)."""
+    import importlib.util
+
+    if importlib.util.find_spec("rerun") is None:
+        print("    (no demo.rrd: install the `viewer` extra, rerun-sdk 0.41, for the viewer)")
+        return None
+    from epicycle.acquisition import read
+    from epicycle.apps.viewer.session import view_recording
+    from epicycle.models.lpm.default_lpm import with_default_lpm
+    from epicycle.rules import load_baseline, load_rules
+
+    cfg, _ = with_default_lpm(load_config(cfg_path))
+    path = next(p for p in paths if p.stem == "planet_spall_runup")
+    summary = view_recording(
+        read(path, config=cfg),
+        cfg,
+        baseline=load_baseline(baseline),
+        rules=load_rules(),
+        save=out,
+        budget_bytes=DEMO_VIEW_BUDGET_BYTES,
+    )
+    print(f"    viewer: {out} ({out.stat().st_size / 1e6:.1f} MB; {summary})")
+    print(f"    open with: rerun {out}   (pip install 'epicycle[viewer]')")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the four demo steps and print the verdict table."""
     from epicycle.apps import diagnose_cmd
@@ -166,5 +195,6 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(truth_table(paths, out / "diagnosis.json"))
     print(f"4/4 report: {out / 'report' / 'index.md'} (and one page per recording)")
+    save_demo_view(paths, cfg_path, baseline, out / "demo.rrd")
     print(f"done in {time.perf_counter() - t0:.0f} s")
     return code

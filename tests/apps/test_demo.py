@@ -28,3 +28,17 @@ def test_demo_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert all(d["verdict"] in {"healthy", "alert", "alarm"} for d in diagnoses)
     assert (out / "report" / "index.md").is_file()
     assert (out / "baseline.json").is_file()
+    rrd = out / "demo.rrd"
+    try:
+        import rerun  # noqa: F401
+    except ImportError:
+        assert not rrd.exists()
+        return
+    # the viewer file of the planet-spall run-up, within the 50 MB
+    assert 0 < rrd.stat().st_size <= 50 * 1024 * 1024
+    assert f"open with: rerun {rrd}" in text
+    import rerun as rr
+
+    paths = {str(c.entity_path) for c in rr.chunk.RrdReader(rrd).stream()}
+    assert {"/orders/map", "/orders/spectrum", "/speed/rpm", "/events"} <= paths
+    assert any(p.startswith("/indicators/hi_") for p in paths)

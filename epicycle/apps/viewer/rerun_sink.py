@@ -29,7 +29,7 @@ from epicycle.apps.viewer.updates import (
 _LEVEL_COLOURS = {"INFO": (200, 200, 200), "WARN": (255, 176, 0), "ERROR": (220, 40, 40)}
 
 
-def _blueprint(indicator_paths: list[str]) -> Any:
+def _blueprint() -> Any:
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(
@@ -62,8 +62,8 @@ class RerunSink:
         Write an .rrd file.
     connect : str, optional
         gRPC URL of a running viewer.
-    indicator_paths : list of str
-        Entities of the indicator trends (for the blueprint).
+    recording_id : str, optional
+        Recording id (default: a new one).
     """
 
     def __init__(
@@ -72,7 +72,6 @@ class RerunSink:
         *,
         save: Path | None = None,
         connect: str | None = None,
-        indicator_paths: list[str] | None = None,
         recording_id: str | None = None,
     ) -> None:
         import rerun as rr
@@ -84,7 +83,7 @@ class RerunSink:
         self.error: BaseException | None = None
         self._rr = rr
         self._rec = rr.RecordingStream("epicycle", recording_id=recording_id)
-        bp = _blueprint(indicator_paths or [])
+        bp = _blueprint()
         if save is not None:
             self._rec.save(str(save), default_blueprint=bp)
         else:
@@ -92,14 +91,29 @@ class RerunSink:
         self._thread = threading.Thread(target=self._run, name="rerun-sink", daemon=True)
         self._thread.start()
 
-    def close(self) -> None:
-        """Close the queue, wait for the thread to drain it, flush the recording."""
+    def close(self, timeout_s: float | None = None) -> bool:
+        """Close the queue, wait for the thread to drain it, flush the recording.
+
+        Parameters
+        ----------
+        timeout_s : float, optional
+            Longest wait for the drain and the flush, s (a live viewer that went away must not
+            hold the producer); ``None`` waits until everything is written (``--save``).
+
+        Returns
+        -------
+        bool
+            True when every queued update was logged and flushed in time.
+        """
         self.queue.close()
-        self._thread.join()
-        self._rec.flush()
-        self._rec.disconnect()
+        self._thread.join(timeout_s)
+        drained = not self._thread.is_alive()
+        self._rec.flush(timeout_sec=1e38 if timeout_s is None else timeout_s)
+        if drained:
+            self._rec.disconnect()
         if self.error is not None:
             raise self.error
+        return drained
 
     def _run(self) -> None:
         try:
