@@ -108,7 +108,14 @@ class RerunSink:
         self.queue.close()
         self._thread.join(timeout_s)
         drained = not self._thread.is_alive()
-        self._rec.flush(timeout_sec=1e38 if timeout_s is None else timeout_s)
+        if not drained:
+            # rerun's flush waits on its full batcher channel whatever its timeout: leave the
+            # blocked thread (a daemon) and whatever it holds to the process exit
+            return False
+        try:
+            self._rec.flush(timeout_sec=1e38 if timeout_s is None else timeout_s)
+        except RuntimeError:  # rerun: "Flush timed out - not all log messages were sent"
+            drained = False
         if drained:
             self._rec.disconnect()
         if self.error is not None:
