@@ -119,7 +119,28 @@ def merge_close(marks: list[OrderMark], min_gap: float) -> list[OrderMark]:
 def sideband_marks(
     train: GearTrain, shaft: str, centre: float, half_width: float, count: int = ZOOM_SIDEBANDS
 ) -> list[OrderMark]:
-    """Fault sidebands (sun, planet, ring fault orders of ``shaft``) within ±half_width."""
+    """Fault sidebands (sun, planet, ring fault orders of ``shaft``) within ±half_width.
+
+    Parameters
+    ----------
+    train : GearTrain
+        The gear train giving the fault orders.
+    shaft : str
+        Reference shaft of the orders.
+    centre : float
+        Order the sidebands sit around (a mesh harmonic), in orders of ``shaft``.
+    half_width : float
+        Largest distance (orders) from ``centre`` of a mark.
+    count : int
+        Most sidebands on each side per fault.
+
+    Returns
+    -------
+    list of OrderMark
+        Marks ``centre + k·f`` (k = ±1 … ±count, f a fault order) labelled ``"+k fault"``,
+        of kind ``sun``/``planet``/``ring``, sorted by order; none for a fault whose order
+        is undefined (``shaft`` held still).
+    """
     orders = train.orders(shaft)
     out = []
     for fault in ("sun", "planet", "ring"):
@@ -134,7 +155,8 @@ def sideband_marks(
 
 def zoom_span(train: GearTrain, shaft: str, count: int = ZOOM_SIDEBANDS) -> float:
     """Half width of a zoom: ``count`` + ½ steps of the larger of the planet and ring fault
-    orders, at least 1.2 sun fault orders (several times wider on a carrier: its first pair)."""
+    orders, at least 1.2 sun fault orders (several times wider on a carrier: its first pair).
+    """
     orders = train.orders(shaft)
     steps = [v for k in ("planet", "ring") if (v := orders.get(k))]
     half = (count + 0.5) * max(steps) if steps else 5.0

@@ -2,7 +2,7 @@
 
 Speed profile; order spectrum — the frame-mean raw spectrum beside the synchronous average's,
 with zooms on the dominant ring-sensor line of each mesh harmonic and the sun / planet / ring
-fault sidebands around it labelled (SPEC §2); order map (order × rpm, dB re max, the mesh
+fault sidebands around it labelled (docs/spec.md §2); order map (order × rpm, dB re max, the mesh
 lines labelled); the carrier TSA with the planet passes and the separated planet and sun
 averages against their teeth (McFadden 1991); the findings against their thresholds. The
 drawing convention is :mod:`epicycle.apps.plot_convention`.

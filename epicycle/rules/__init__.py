@@ -1,6 +1,6 @@
 """Rules: baselines, designed-PFA thresholds, decisions, sensor checks and fault identification.
 
-Public entry points (ARCHITECTURE.md / BRIEF.md)::
+Public entry points (docs/architecture.md)::
 
     from epicycle.rules import Baseline, build_baseline, load_baseline, diagnose, evaluate
     base = load_baseline("B.json")
@@ -17,9 +17,9 @@ from epicycle.rules.baseline import (
     Baseline,
     build_baseline,
     commission,
-    commission_recordings,
     load_baseline,
 )
+from epicycle.rules.commissioning import commission_recordings
 from epicycle.rules.diagnosis import Diagnosis, Finding, diagnose
 from epicycle.rules.ruleset import RuleSet, load_rules
 

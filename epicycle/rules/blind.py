@@ -1,4 +1,4 @@
-"""Blind evaluation on the independent phenomenological simulator: does detection transfer?
+"""Blind evaluation on the independent phenomenological simulator (does detection transfer?).
 
 The LPM sets the thresholds (the baseline's Monte-Carlo); ``epicycle evaluate`` on the LPM
 then measures the detectors on the model that designed them. This module measures them on a
@@ -9,7 +9,7 @@ planet, ring tooth faults at each severity, each regime), judged by :func:`diagn
 
 * **zero-shot**: with the LPM baseline as it is;
 * **commissioned**: with the LPM baseline commissioned on ``commissioning_records`` healthy
-  records of the same machine (:func:`~epicycle.rules.baseline.commission_recordings`, the
+  records of the same machine (:func:`~epicycle.rules.commissioning.commission_recordings`, the
   ``epicycle baseline --from-recordings --prior`` path).
 
 No threshold is ever fitted to these cases: they only measure. Rates carry Clopper–Pearson
@@ -31,7 +31,8 @@ import numpy as np
 from epicycle.config import GearboxConfig
 from epicycle.core import Recording
 from epicycle.errors import ConfigError, SignalError
-from epicycle.rules.baseline import Baseline, commission_recordings
+from epicycle.rules.baseline import Baseline
+from epicycle.rules.commissioning import commission_recordings
 from epicycle.rules.diagnosis import diagnose, extract_indicators
 from epicycle.rules.identify import label_of
 from epicycle.rules.ruleset import RuleSet, load_rules
@@ -173,7 +174,24 @@ def _default_simulator() -> BlindSimulator:
 def simulate_blind(
     cfg: GearboxConfig, case: BlindCase, st: BlindSettings, simulate: BlindSimulator | None = None
 ) -> Recording:
-    """The record of ``case`` (phenomenological model unless ``simulate`` is given)."""
+    """The record of ``case`` (phenomenological model unless ``simulate`` is given).
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        The gearbox configuration.
+    case : BlindCase
+        Machine and record seeds, regime, fault, severity and planet of the record.
+    st : BlindSettings
+        Speed (rpm) or run-up range (rpm), duration (s), sampling rate (Hz) and SNR (dB).
+    simulate : callable, optional
+        Simulator with the keywords of ``simulate_phenomenological``; default that one.
+
+    Returns
+    -------
+    Recording
+        The simulated record (severity 1 for a healthy case).
+    """
     sim = simulate or _default_simulator()
     return sim(
         cfg,
@@ -232,7 +250,34 @@ def run_machine(
     modes: Sequence[str] = MODES,
     simulate: BlindSimulator | None = None,
 ) -> list[BlindOutcome]:
-    """Commission (when asked) and judge every test case of one machine."""
+    """Commission (when asked) and judge every test case of one machine.
+
+    Parameters
+    ----------
+    cfg : GearboxConfig
+        The machine's gearbox configuration.
+    prior : Baseline
+        The prior (LPM) baseline: used as is in ``zero-shot`` mode and as the prior of the
+        commissioning.
+    comm : sequence of BlindCase
+        Healthy commissioning records (simulated only in ``commissioned`` mode).
+    tests : sequence of BlindCase
+        Test cases to judge.
+    st : BlindSettings
+        Speed, duration, sampling rate and SNR of the records.
+    rules : RuleSet, optional
+        Decision rules; default :func:`load_rules`.
+    modes : sequence of str
+        Which of ``"zero-shot"`` and ``"commissioned"`` to run.
+    simulate : callable, optional
+        Record simulator; default the phenomenological model.
+
+    Returns
+    -------
+    list of BlindOutcome
+        One outcome per test case, in order; a record the pipeline refuses counts as
+        ``healthy`` in every mode, with the reason kept.
+    """
     rules = rules or load_rules()
     bases = {"zero-shot": prior} if "zero-shot" in modes else {}
     if "commissioned" in modes:
@@ -385,7 +430,8 @@ def evidence_summary(outcomes: Sequence[BlindOutcome], mode: str) -> dict[str, A
     """The evidence apart from the record-level decision, per component: the fraction of
     faulty records whose own component's HI passes its alert limit in some window (and of
     healthy records that do), and the ROC-AUC of that largest margin, faulty against
-    healthy records (Hanley & McNeil 1982)."""
+    healthy records (Hanley & McNeil 1982).
+    """
     healthy = [o.margin[mode] for o in outcomes if o.case.fault == "none" and mode in o.margin]
     out: dict[str, Any] = {}
     for comp in sorted({o.case.fault for o in outcomes} - {"none"}):

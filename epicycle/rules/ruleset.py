@@ -11,7 +11,7 @@ operating column (:data:`OPERATING_COLUMNS`) is machine-level evidence: componen
 
 Thresholds are referenced from the baseline (``"alert"``, ``"alarm"``, ``"pfa:0.05"``: the limit
 of that designed false-alarm probability) or given as numbers. Each rule has separate on and off
-levels (hysteresis) and k-of-n persistence, the ObsPy trigger model (STYLE.md): characteristic
+levels (hysteresis) and k-of-n persistence, the ObsPy trigger model (docs/style.md): characteristic
 function → on/off thresholds → voting.
 """
 
@@ -135,6 +135,7 @@ class Rule(_Model):
     enabled: bool = True
     fusion: Fusion = "t2"
     evidence: tuple[str, ...] = ()
+    evidence_fallback: tuple[str, ...] = ()
 
     @field_validator("alert", "alarm", "alert_off", "alarm_off")
     @classmethod
@@ -143,9 +144,13 @@ class Rule(_Model):
             raise ValueError(f"{v!r} is neither a number nor 'alert', 'alarm' or 'pfa:<p>'")
         return v
 
-    def is_evidence(self, column: str) -> bool:
-        """True when ``column`` is fault-specific evidence of this rule (identification)."""
-        return any(fnmatch.fnmatchcase(column, p) for p in self.evidence)
+    def is_evidence(self, column: str, fallback: bool = False) -> bool:
+        """True when ``column`` is fault-specific evidence of this rule (identification);
+        with ``fallback``, evidence used when none of ``evidence`` is available (e.g. windows
+        shorter than the planet hunting period have no local-path evidence).
+        """
+        patterns = self.evidence_fallback if fallback else self.evidence
+        return any(fnmatch.fnmatchcase(column, p) for p in patterns)
 
     def matches(self, column: str) -> bool:
         """True when ``column`` feeds this rule (patterns, else the naming rule)."""

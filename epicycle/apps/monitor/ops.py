@@ -21,6 +21,7 @@ class JsonFormatter(logging.Formatter):
     """One JSON object per log line: ts, level, logger, msg and known extra fields."""
 
     def format(self, record: logging.LogRecord) -> str:
+        """The record as one JSON line."""
         out: dict[str, Any] = {
             "ts": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(record.created))
             + f".{int(record.msecs):03d}Z",

@@ -42,7 +42,8 @@ class Resonance:
 @dataclass(frozen=True)
 class MachineDraw:
     """Random properties of one record (module docstring); amplitudes in m/s² at the
-    reference speed before the sensor gain."""
+    reference speed before the sensor gain.
+    """
 
     ring_amplitudes: tuple[float, ...]
     ring_phases_rad: tuple[float, ...]

@@ -36,7 +36,8 @@ RING_PATH_FLOOR = 0.3
 @dataclass(frozen=True)
 class FaultEffects:
     """What a fault does to one record: modulations of the ring and sun meshes (samples × N;
-    ``None`` where untouched) and the impact events (times s, amplitudes m/s²)."""
+    ``None`` where untouched) and the impact events (times s, amplitudes m/s²).
+    """
 
     ring_am: FloatArray | None = None
     ring_pm: FloatArray | None = None
@@ -59,7 +60,8 @@ class Geometry:
 
 def sun_path(draw: MachineDraw, ring_weight: FloatArray) -> FloatArray:
     """Gain of sun-side sources of a planet (its sun mesh, sun-flank impacts): partly through
-    the planet's pass window, partly through the carrier and housing (position-independent)."""
+    the planet's pass window, partly through the carrier and housing (position-independent).
+    """
     share = draw.sun_path_share
     return draw.sun_path_gain * (share * ring_weight + (1.0 - share))
 

@@ -162,7 +162,8 @@ def _sensor_signal(
     rng_noise: np.random.Generator,
 ) -> FloatArray:
     """Vibration at one sensor (m/s², before the gain error): meshes, confounders, fault
-    impacts and noise at the scenario's SNR over the healthy vibration."""
+    impacts and noise at the scenario's SNR over the healthy vibration.
+    """
     alphas = np.asarray(stage.planet_angles_rad) / (2 * math.pi)
     weights = planet_weights(draw.window, angles.carrier, alphas, sensor_rev)
     weights = weights * np.asarray(draw.planet_scatter)[None, :]

@@ -6,7 +6,7 @@ falling when ``edge = "falling"``, the signal then inverted); the last band is t
 shifted by ``joint_error_rev``; the last ``missing_pulses`` bands are absent. Edges are drawn
 as linear ramps two samples long centred on the exact crossing instant, so a mid-level
 crossing with linear interpolation (the pipeline's edge detector) finds the exact time; the
-recording's angle origin is the first band-start edge in the record (ARCHITECTURE).
+recording's angle origin is the first band-start edge in the record (docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -77,6 +77,23 @@ def pulse_signal(
 
     The step function of the bands, corrected at the two samples that straddle each edge to
     the ramp clip((t − t_e)·fs/2 + ½, 0, 1) (the only samples where ramp and step differ).
+
+    Parameters
+    ----------
+    starts_s, ends_s : ndarray
+        Times (s) each band starts and ends, ascending.
+    times_s : ndarray
+        Sample times (s), evenly spaced at ``fs_hz``.
+    fs_hz : float
+        Sampling rate (Hz).
+    edge : str
+        ``"rising"``: high (``HIGH_V``) within the bands, 0 V between; ``"falling"``: the
+        signal inverted.
+
+    Returns
+    -------
+    ndarray
+        The tacho voltage (V) per sample.
     """
     t = np.asarray(times_s, dtype=float)
     level = (
@@ -96,6 +113,7 @@ def pulse_signal(
 
 def first_edge_s(starts_s: FloatArray, times_s: FloatArray) -> float | None:
     """The first band start strictly inside the record (an edge the pipeline sees), or
-    ``None``: a record that starts inside a band has its first edge one band later."""
+    ``None``: a record that starts inside a band has its first edge one band later.
+    """
     inside = starts_s[(starts_s > times_s[0]) & (starts_s < times_s[-1])]
     return float(inside[0]) if inside.size else None
