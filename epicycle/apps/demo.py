@@ -131,7 +131,19 @@ def truth_table(paths: list[Path], diagnosis_json: Path) -> str:
 
 
 def save_demo_view(paths: list[Path], cfg_path: Path, baseline: Path, out: Path) -> Path | None:
-    """``demo.rrd``: the rerun view of the planet-spall run-up (None without rerun-sdk)."""
+    """``demo.rrd``: the rerun view of the planet-spall run-up (None without rerun-sdk).
+
+    Parameters
+    ----------
+    paths : list of Path
+        The simulated fleet (the ``planet_spall_runup`` member is shown).
+    cfg_path : Path
+        Gearbox config of the fleet.
+    baseline : Path
+        The demo's LPM baseline JSON.
+    out : Path
+        The .rrd file to write.
+    """
     import importlib.util
 
     if importlib.util.find_spec("rerun") is None:

@@ -97,7 +97,21 @@ def plan(
     n_events: int,
     budget_bytes: int,
 ) -> ViewPlan:
-    """Row counts of :func:`updates` for these inputs."""
+    """Row counts of :func:`updates` for these inputs.
+
+    Parameters
+    ----------
+    result : OrdersResult
+        Orders of the recording.
+    table : DataFrame
+        Indicator table.
+    trends : list of Trend
+        Indicator trends.
+    n_events : int
+        Event-log rows.
+    budget_bytes : int
+        Size budget of the order-map images, bytes.
+    """
     omap = result.order_map
     rows = 0 if omap is None else omap.rpm.size
     cols = 0 if omap is None else pc.peak_hold_columns(omap.orders, omap.amplitude)[0].size
