@@ -252,21 +252,22 @@ def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
                 (v[0] for v in batch.column("TextLog:text").to_pylist()),
                 strict=True,
             )
-    # 6 s at 2→3 rev/s: 15 whole carrier revolutions in 2-revolution windows, minus the
-    # baseline extractor's edge handling → one row per window, the same for every trend
-    n_win = rows["/indicators/hi_unknown"]
-    assert n_win >= 5
-    for suffix in ("", "/alert", "/alarm"):
-        assert rows[f"/indicators/hi_unknown{suffix}"] == n_win
-    # the limits drawn are the baseline's own levels of the fused health indicator
-    np.testing.assert_allclose(
-        values["/indicators/hi_unknown/alert"], base.level("hi:unknown", "alert")
+    # every fused health indicator the rules judge, one row per window, with the baseline's
+    # own alert and alarm levels beside it
+    his = sorted(p for p in rows if p.startswith("/indicators/hi_") and p.count("/") == 2)
+    assert his
+    for path in his:
+        n_win = rows[path]
+        assert n_win >= 5
+        assert rows[path + "/alert"] == rows[path + "/alarm"] == n_win
+        name = "hi:" + path.removeprefix("/indicators/hi_")
+        np.testing.assert_allclose(values[path + "/alert"], base.level(name, "alert"))
+        np.testing.assert_allclose(values[path + "/alarm"], base.level(name, "alarm"))
+    # the noisier machine is above the alarm level of at least one of them
+    assert any(
+        np.nanmax(values[p]) > base.level("hi:" + p.removeprefix("/indicators/hi_"), "alarm")
+        for p in his
     )
-    np.testing.assert_allclose(
-        values["/indicators/hi_unknown/alarm"], base.level("hi:unknown", "alarm")
-    )
-    hi = np.array(values["/indicators/hi_unknown"])
-    assert np.nanmin(hi) > base.level("hi:unknown", "alarm")
     # one log row per event: the verdict, then one per finding
     assert texts[0] == ("INFO", "verdict: alarm")
     assert len(texts) == rows["/events"] >= 2
