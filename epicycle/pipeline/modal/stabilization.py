@@ -37,7 +37,7 @@ class StabilityCriteria:
     mac_min: float = 0.98
     damping_max: float = 0.2
     min_stable: int = 5
-    min_stable_fraction: float = 0.4
+    min_stable_fraction: float = 0.3
 
 
 @dataclass(frozen=True)
