@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint typecheck pytest bench clean
+.PHONY: install demo test test-slow lint typecheck pytest bench clean
 
 install: $(STAMP)
 
@@ -25,7 +25,12 @@ typecheck: install
 	$(BIN)/mypy
 
 pytest: install
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(BIN)/python -m pytest -n 2 --dist loadfile -m "not slow"
+
+# long tests (1000-mutation fuzzing, monitor soak and broker outage, CLI end-to-end modes,
+# alarm-tail checks): together they exceed CI's 20-minute budget on 2 cores
+test-slow: install
+	$(BIN)/python -m pytest -n 2 --dist loadfile -m slow
 
 test: lint typecheck pytest
 
