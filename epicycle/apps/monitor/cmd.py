@@ -104,19 +104,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _viewer(args: argparse.Namespace) -> Any:
-    """The live view fed through the daemon's consumer queue (``--view PORT|URL``)."""
+    """The live view fed through the daemon's consumer queue (``--view PORT|URL``); the
+    daemon hands it the baseline and rules it judges with (its first consumer item).
+    """
     from epicycle.apps.viewer.stream import start_live_view
     from epicycle.config import load_config
-    from epicycle.rules import load_baseline, load_rules
 
     cfg = load_config(args.config)
     target = str(args.view)
-    session = (
-        start_live_view(cfg, serve=int(target))
-        if target.isdigit()
-        else start_live_view(cfg, connect=target)
-    )
-    # the trends drawn with the levels the daemon judges them against
-    base = load_baseline(args.baseline) if args.baseline else None
-    session.view.use_levels(base, load_rules(args.rules) if args.rules else load_rules())
-    return session
+    if target.isdigit():
+        return start_live_view(cfg, serve=int(target))
+    return start_live_view(cfg, connect=target)

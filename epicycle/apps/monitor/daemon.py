@@ -369,6 +369,10 @@ class _Daemon:
             self.writer._seen_overrides.add(int(req["id"]))
         first.checkpoint = proc.checkpoint()
         self.writer.q.put((first, None, proc.state_doc()))
+        for c in self.consumers:
+            # a view draws the trends with the levels judged here (not loaded a second time)
+            c.offer(("levels", proc.judge.baseline, proc.judge.rules))
+        self._offer(first, None)
         self.reader.start()
 
     # ------------------------------------------------------------------ main loop
@@ -415,6 +419,7 @@ class _Daemon:
             key = proc.position * 1000 + int(item.info.get("attempt", 0))
             ev = proc.system(kind, key, item.info)
             self.writer.q.put((Step(events=[ev]), None, proc.state_doc()))
+            self._offer(Step(events=[ev]), None)
         elif item.kind == "error":
             self.error = str(item.info.get("error"))
             return False

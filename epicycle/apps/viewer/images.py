@@ -87,15 +87,20 @@ def minmax(samples: FloatArray, per_row: int) -> tuple[FloatArray, FloatArray]:
 
     The min/max envelope keeps every peak of a waveform a plot at that resolution would
     show (Bertin's envelope decimation; M4 aggregation, Jugel et al. 2014, VLDB 7(10)).
+    NaN samples are ignored (a run of NaN only gives NaN). Whole runs are reduced in place
+    on a reshaped view (``fmin``/``fmax`` skip NaN without the copies of ``nanmin``): the live
+    view does this for every channel of every block.
     """
     x = np.asarray(samples, dtype=np.float64)
     k = max(1, int(per_row))
-    n = math.ceil(x.size / k)
-    pad = np.full(n * k, np.nan)
-    pad[: x.size] = x
-    rows = pad.reshape(n, k)
-    with np.errstate(invalid="ignore"):
-        return np.nanmin(rows, axis=1), np.nanmax(rows, axis=1)
+    whole = x.size // k
+    rows = x[: whole * k].reshape(whole, k)
+    lo, hi = np.fmin.reduce(rows, axis=1), np.fmax.reduce(rows, axis=1)
+    if whole * k < x.size:
+        tail = x[whole * k :]
+        lo = np.append(lo, np.fmin.reduce(tail))
+        hi = np.append(hi, np.fmax.reduce(tail))
+    return lo, hi
 
 
 @dataclass

@@ -2,15 +2,19 @@
 
 :class:`LiveView` is the viewer side of ``epicycle view URI`` and ``epicycle monitor --view``.
 It is fed through the daemon's drop-counting consumer interface
-(:class:`~epicycle.apps.monitor.hooks.DropQueue` items ``("block", Recording)`` and
-``("window", row, events)``) by :class:`LiveConsumer`, its own thread, so processing never
-waits on it. Per block it only keeps the last :data:`SNAPSHOT_S` seconds and the min/max
-waveform; the heavy work — speed, order tracking and order-map frames of the latest
-snapshot, spectrogram rows, synchronous averages — runs at most once per map period
-(≤ 1 Hz live) and at most :data:`DUTY` of the time (the period stretches when a snapshot
-takes longer), so the view costs processing a bounded share of one core. A saved stream
-ticks on the stream's clock instead, and its size budget doubles the period each time half
-of what is left is spent.
+(:class:`~epicycle.apps.monitor.hooks.DropQueue` items ``("block", Recording)``,
+``("window", row, events)``, ``("events", events)`` and, first, ``("levels", baseline,
+rules)``) by :class:`LiveConsumer`, its own thread, so processing never waits on it. Its
+thread competes with processing for the GIL, so its Python work per block is a few appends:
+it keeps references to the last :data:`SNAPSHOT_S` seconds of the channels the snapshot
+needs and to the blocks whose min/max waveform rows are reduced together
+(:data:`WAVEFORM_BATCH` at a time, one reshape per channel), and gathers judged windows; both
+are sent as one multi-row column per entity at most once per :data:`LIGHT_PERIOD_S`. The
+heavy work — speed, order tracking and order-map frames of the latest snapshot, spectrogram
+rows, synchronous averages — runs at most once per map period (≤ 1 Hz live) and at most
+:data:`DUTY` of the time (the period stretches when a snapshot takes longer), so the view
+costs processing a bounded share of one core. A saved stream ticks on the stream's clock
+instead, and its size budget doubles the period each time half of what is left is spent.
 """
 
 from __future__ import annotations
@@ -66,6 +70,12 @@ REVS_PER_FRAME = 4
 ROLLING_ROWS = 200
 #: Most min/max rows per channel and tick (a real-time second holds 100).
 WAVEFORM_ROWS_PER_TICK = 400
+#: Blocks whose min/max rows are reduced together (bounds the references held between).
+WAVEFORM_BATCH = 32
+#: Longest time between two sends of the light updates (waveforms, trends), s.
+LIGHT_PERIOD_S = 1.0
+#: Polling period of the consumer queue when it is empty, s.
+POLL_S = 0.05
 #: Spectrogram window, samples (50 % overlap).
 STFT_WINDOW = 1024
 #: Event kinds shown as warnings.
@@ -119,6 +129,25 @@ class _Revs:
         return np.maximum(0, np.rint(1000.0 * rev)).astype(np.int64)
 
 
+def _follows(last: Channel, ch: Channel) -> bool:
+    """Whether ``ch`` continues ``last`` without a hole (same rate, next sample)."""
+    step = 1.0 / ch.fs_hz
+    return ch.fs_hz == last.fs_hz and (
+        abs(ch.t0_s - (last.t0_s + last.samples.size * step)) < 0.5 * step
+    )
+
+
+def _runs(parts: list[Channel]) -> list[list[Channel]]:
+    """``parts`` split into runs without holes."""
+    runs: list[list[Channel]] = []
+    for ch in parts:
+        if runs and _follows(runs[-1][-1], ch):
+            runs[-1].append(ch)
+        else:
+            runs.append([ch])
+    return runs
+
+
 @dataclass
 class _Recent:
     """The latest blocks of one channel (whole blocks, trimmed to the snapshot length)."""
@@ -126,12 +155,8 @@ class _Recent:
     parts: collections.deque[Channel] = field(default_factory=collections.deque)
 
     def add(self, ch: Channel, keep_s: float) -> None:
-        if self.parts:
-            last = self.parts[-1]
-            step = 1.0 / ch.fs_hz
-            contiguous = abs(ch.t0_s - (last.t0_s + last.samples.size * step)) < 0.5 * step
-            if not contiguous or ch.fs_hz != last.fs_hz:
-                self.parts.clear()  # a hole: the snapshot restarts after it
+        if self.parts and not _follows(self.parts[-1], ch):
+            self.parts.clear()  # a hole: the snapshot restarts after it
         self.parts.append(ch)
         end = ch.t0_s + ch.samples.size / ch.fs_hz
         while len(self.parts) > 1 and self.parts[1].t0_s <= end - keep_s:
@@ -184,6 +209,7 @@ class LiveView:
         self._revs: _Revs | None = None
         self._t_end = -math.inf
         self._next = -math.inf
+        self._next_light = -math.inf
         self._halvings = 0
         self._orders: np.ndarray | None = None
         self._rpm: im.RpmBins | None = None
@@ -198,7 +224,10 @@ class LiveView:
         self._sg_ref = 0.0
         self._last_frame_t = -math.inf
         self._last_speed_t = -math.inf
+        self._raw: dict[str, list[Channel]] = {}
+        self._raw_blocks = 0
         self._pending: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+        self._windows: list[tuple[dict[str, Any], Stamp]] = []
         self._seen: set[str] = set()
         self._states: dict[str, str] = {}
         self._marks: tuple[np.ndarray, tuple[str, ...]] = (np.zeros(0), ())
@@ -219,7 +248,7 @@ class LiveView:
     # ------------------------------------------------------------------ inputs
 
     def block(self, block: Recording) -> None:
-        """Keep the block for the next snapshot and its min/max waveform."""
+        """Keep the block for the next snapshot and for its min/max waveform rows."""
         self.counts.blocks += 1
         if self._vib is None:
             self._vib = _vibration_channel(block, self.cfg)
@@ -231,33 +260,57 @@ class LiveView:
                 continue
             if ch.name in self._keep:
                 self._recent.setdefault(ch.name, _Recent()).add(ch, SNAPSHOT_S)
-            k = max(1, round(ch.fs_hz / content.WAVEFORM_RATE_HZ))
-            lo, hi = im.minmax(ch.samples, k)
-            t = ch.t0_s + np.arange(lo.size) * (k / ch.fs_hz)
-            self._pending.setdefault(ch.name, []).append((t, lo, hi))
+            self._raw.setdefault(ch.name, []).append(ch)
             self._t_end = max(self._t_end, ch.t0_s + ch.samples.size / ch.fs_hz)
+        self._raw_blocks += 1
+        if self._raw_blocks >= WAVEFORM_BATCH:
+            self._reduce_waveforms()
 
     def window(self, row: dict[str, Any], events: list[dict[str, Any]]) -> None:
-        """One judged window: its indicators, its new events, the states they change."""
+        """One judged window: its new events and the states they change now, its indicators
+        with the next light updates (one row per window and trend).
+        """
         self.counts.windows += 1
         t = float(row.get("t_end_s", self._t_end))
         stamp = self._stamp(t, int(row.get("window", self.counts.windows - 1)))
-        shown = set()
-        for name in sorted(row):
-            if _is_indicator(name, row[name]):
-                value = np.array([float(row[name])])
-                path = "/indicators/" + name.replace(":", "_")
-                self.out.put(Series(path, Stamps.of(stamp), value))
-                shown.add(path)
-        if self._judge is not None:
-            self._levels(row, stamp, shown)
+        self._windows.append((row, stamp))
         for ev in events:
             self.event(ev, stamp)
 
-    def _levels(self, row: dict[str, Any], stamp: Stamp, shown: set[str]) -> None:
-        """The judged series of one window with their levels: the rules' own
-        :func:`~epicycle.rules.diagnosis.judged_series` on a one-row table, so the live trend
-        and its limits are what the daemon judged (gated windows are NaN).
+    def _flush_trends(self) -> None:
+        """The gathered windows' indicators (and levels), one multi-row column per trend."""
+        if not self._windows:
+            return
+        windows, self._windows = self._windows, []
+        rows: dict[str, tuple[list[Stamp], list[float]]] = {}
+        shown: list[set[str]] = []
+        for row, stamp in windows:
+            paths = set()
+            for name in sorted(row):
+                if _is_indicator(name, row[name]):
+                    path = "/indicators/" + name.replace(":", "_")
+                    _add_row(rows, path, stamp, float(row[name]))
+                    paths.add(path)
+            shown.append(paths)
+        if self._judge is not None:
+            # windows with the same columns judged together (one table, as the file view)
+            same: dict[tuple[str, ...], list[int]] = {}
+            for i, (row, _) in enumerate(windows):
+                same.setdefault(tuple(sorted(row)), []).append(i)
+            for idx in same.values():
+                self._levels([windows[i] for i in idx], [shown[i] for i in idx], rows)
+        for path, (stamps, values) in rows.items():
+            self.out.put(Series(path, Stamps.join(stamps), np.asarray(values, dtype=np.float64)))
+
+    def _levels(
+        self,
+        windows: list[tuple[dict[str, Any], Stamp]],
+        shown: list[set[str]],
+        rows: dict[str, tuple[list[Stamp], list[float]]],
+    ) -> None:
+        """The judged series of windows with their levels: the rules' own
+        :func:`~epicycle.rules.diagnosis.judged_series` on their table, so the live trend and
+        its limits are what the daemon judged (gated windows are NaN).
         """
         import pandas as pd
 
@@ -266,18 +319,22 @@ class LiveView:
         assert self._judge is not None
         baseline, rules = self._judge
         try:
-            judged = judged_series(pd.DataFrame([row]), baseline, rules)
+            judged = judged_series(pd.DataFrame([w[0] for w in windows]), baseline, rules)
         except (KeyError, ValueError) as err:  # a row the baseline cannot judge: no levels
+            if len(windows) > 1:  # the others keep theirs
+                for i, w in enumerate(windows):
+                    self._levels([w], [shown[i]], rows)
+                return
             log.debug("live levels: %s", err)
             return
-        stamps = Stamps.of(stamp)
         for j in judged:
-            trend = content.Trend(j.name, j.values, j.alert, j.alarm)
-            if trend.path not in shown:
-                self.out.put(Series(trend.path, stamps, j.values))
-                shown.add(trend.path)
-            self.out.put(Series(trend.path + "/alert", stamps, j.alert))
-            self.out.put(Series(trend.path + "/alarm", stamps, j.alarm))
+            path = content.Trend(j.name, j.values, j.alert, j.alarm).path
+            for i, (_, stamp) in enumerate(windows):
+                if path not in shown[i]:
+                    _add_row(rows, path, stamp, float(j.values[i]))
+                    shown[i].add(path)
+                _add_row(rows, path + "/alert", stamp, float(j.alert[i]))
+                _add_row(rows, path + "/alarm", stamp, float(j.alarm[i]))
 
     def event(self, ev: dict[str, Any], stamp: Stamp | None = None) -> None:
         """An event of the daemon (machine or system), once per id."""
@@ -296,33 +353,44 @@ class LiveView:
 
     # ------------------------------------------------------------------ ticks
 
+    def _now(self) -> float:
+        return self._t_end if self.stream_clock else time.monotonic()
+
     def due(self) -> bool:
         """Whether a snapshot analysis is due now."""
-        now = self._t_end if self.stream_clock else time.monotonic()
-        return self._vib is not None and now >= self._next
+        return self._vib is not None and self._now() >= self._next
 
     def tick(self, force: bool = False) -> None:
-        """Analyse the latest snapshot when due (or ``force``): maps, spectrum, averages."""
-        if self._vib is None or not (force or self.due()):
-            return  # nothing to analyse yet (or not yet due)
-        wall0 = time.perf_counter()
-        self.counts.ticks += 1
-        try:
-            self._analyse()
-        except EpicycleError as err:  # too little data, a speed dropout: try again next tick
-            self.counts.failed_ticks += 1
-            log.debug("live view: snapshot not analysed: %s", err)
-        self._flush_waveforms()
-        busy = time.perf_counter() - wall0
-        self.counts.busy_s += busy
-        if self.stream_clock:
-            self._next = self._t_end + self.period_s * 2.0**self._halvings
-        else:
-            self._next = time.monotonic() + max(self.period_s, busy / DUTY)
+        """Analyse the latest snapshot when due (or ``force``): maps, spectrum, averages; send
+        the light updates with it, or alone once :data:`LIGHT_PERIOD_S` has passed.
+        """
+        if self._vib is not None and (force or self.due()):
+            wall0 = time.perf_counter()
+            self.counts.ticks += 1
+            try:
+                self._analyse()
+            except EpicycleError as err:  # too little data, a speed dropout: try next tick
+                self.counts.failed_ticks += 1
+                log.debug("live view: snapshot not analysed: %s", err)
+            self._flush_light()
+            busy = time.perf_counter() - wall0
+            self.counts.busy_s += busy
+            if self.stream_clock:
+                self._next = self._t_end + self.period_s * 2.0**self._halvings
+            else:
+                self._next = time.monotonic() + max(self.period_s, busy / DUTY)
+        elif force or self._now() >= self._next_light:
+            self._flush_light()
 
     def finish(self) -> None:
-        """Last snapshot and whatever waveform rows are pending."""
+        """Last snapshot and whatever waveform rows and windows are pending."""
         self.tick(force=True)
+
+    def _flush_light(self) -> None:
+        self._reduce_waveforms()
+        self._flush_waveforms()
+        self._flush_trends()
+        self._next_light = self._now() + LIGHT_PERIOD_S
 
     # ------------------------------------------------------------------ the work
 
@@ -501,6 +569,23 @@ class LiveView:
             for u in content.average_updates(avg, stamp):
                 self.out.put(u)
 
+    def _reduce_waveforms(self) -> None:
+        """Min/max rows of the blocks kept since the last reduction: one concatenation and
+        one reshape per channel and run without holes (rows of a run continue across blocks).
+        """
+        for name, parts in self._raw.items():
+            if not parts:
+                continue
+            for run in _runs(parts):
+                first = run[0]
+                x = first.samples if len(run) == 1 else np.concatenate([c.samples for c in run])
+                k = max(1, round(first.fs_hz / content.WAVEFORM_RATE_HZ))
+                lo, hi = im.minmax(x, k)
+                t = first.t0_s + np.arange(lo.size) * (k / first.fs_hz)
+                self._pending.setdefault(name, []).append((t, lo, hi))
+            parts.clear()
+        self._raw_blocks = 0
+
     def _flush_waveforms(self) -> None:
         """The min/max rows since the last tick; a replay faster than real time is merged
         down to :data:`WAVEFORM_ROWS_PER_TICK` rows (min of the minima, max of the maxima),
@@ -519,6 +604,14 @@ class LiveView:
             stamps = self._stamps(t)
             self.out.put(Series(f"/waveform/{name}/min", stamps, lo))
             self.out.put(Series(f"/waveform/{name}/max", stamps, hi))
+
+
+def _add_row(
+    rows: dict[str, tuple[list[Stamp], list[float]]], path: str, stamp: Stamp, value: float
+) -> None:
+    stamps, values = rows.setdefault(path, ([], []))
+    stamps.append(stamp)
+    values.append(value)
 
 
 def _vibration_channel(block: Recording, cfg: GearboxConfig) -> str | None:
@@ -583,21 +676,31 @@ class LiveConsumer(threading.Thread):
         self.error: BaseException | None = None
 
     def run(self) -> None:
-        """Dispatch items; analyse a snapshot whenever one is due; finish when closed."""
+        """Dispatch items; analyse a snapshot whenever one is due; finish when closed.
+
+        The queue is polled every :data:`POLL_S` when empty instead of waiting on it: a
+        waiting thread would wake at every block the daemon offers and ask processing for the
+        GIL each time; polled, it takes what came in one go.
+        """
         view = self.view
         try:
             while True:
-                item = self.source.get(timeout_s=0.2)
+                item = self.source.get(timeout_s=0.0)
                 if item is None:
                     if self.source.closed and not len(self.source):
                         break
-                elif item[0] == "block":
+                    view.tick()
+                    time.sleep(POLL_S)
+                    continue
+                if item[0] == "block":
                     view.block(item[1])
                 elif item[0] == "window":
                     view.window(item[1], list(item[2]) if len(item) > 2 else [])
                 elif item[0] == "events":
                     for ev in item[1]:
                         view.event(ev)
+                elif item[0] == "levels":  # the daemon's baseline and rules, loaded once
+                    view.use_levels(item[1], item[2])
                 view.tick()
             view.finish()
         except BaseException as exc:  # reported by the owner; processing never waits on it

@@ -118,10 +118,12 @@ class Stamps:
         return Stamps(self.time_s[key], self.carrier_mrev[key], w)
 
     @classmethod
-    def of(cls, stamp: Stamp) -> Stamps:
-        """One stamp as a one-row :class:`Stamps`."""
-        w = None if stamp.window is None else np.array([stamp.window], dtype=np.int64)
-        return cls(np.array([stamp.time_s]), np.array([stamp.carrier_mrev], dtype=np.int64), w)
+    def join(cls, stamps: list[Stamp]) -> Stamps:
+        """Stamps as rows (on the ``window`` timeline when every one of them is)."""
+        windows = [s.window for s in stamps]
+        w = None if None in windows else np.array(windows, dtype=np.int64)
+        t = np.array([s.time_s for s in stamps], dtype=np.float64)
+        return cls(t, np.array([s.carrier_mrev for s in stamps], dtype=np.int64), w)
 
 
 @dataclass(frozen=True)
