@@ -306,12 +306,11 @@ def _noisy_csv(path: Path, noise: float, seed: int) -> Path:
     return path
 
 
-def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
-    rr = pytest.importorskip("rerun")
-    from epicycle.rules import load_baseline
-
-    healthy = [str(_noisy_csv(tmp_path / f"h{s}.csv", 0.3, s)) for s in range(3)]
-    base_path = tmp_path / "base.json"
+def commissioned(folder: Path) -> tuple[Path, Path]:
+    """A baseline (2-revolution windows) of three quiet bench runs, and a machine five times
+    noisier than its commissioning runs."""
+    healthy = [str(_noisy_csv(folder / f"h{s}.csv", 0.3, s)) for s in range(3)]
+    base_path = folder / "base.json"
     built = subprocess.run(
         [
             *(sys.executable, "-m", "epicycle.apps.cli", "baseline"),
@@ -324,9 +323,15 @@ def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
         check=False,
     )
     assert built.returncode == 0, built.stderr
+    return base_path, _noisy_csv(folder / "faulty.csv", 1.5, 9)
+
+
+def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
+    rr = pytest.importorskip("rerun")
+    from epicycle.rules import load_baseline
+
+    base_path, faulty = commissioned(tmp_path)
     base = load_baseline(base_path)
-    # a machine five times noisier than its commissioning runs
-    faulty = _noisy_csv(tmp_path / "faulty.csv", 1.5, 9)
     out = tmp_path / "faulty.rrd"
     res = _view(str(faulty), "--config", "configs/minimal.toml", "--baseline", str(base_path))
     assert res.returncode == 2  # --save or --connect is required

@@ -495,8 +495,6 @@ class _Daemon:
         self.finished.set()
         sd_notify("STOPPING=1")
         self.reader.stop()
-        for c in self.opts.consumers:
-            c.close()
         if self.recorder:
             self.recorder.stop()
             self.recorder.join(timeout=60)
@@ -515,6 +513,10 @@ class _Daemon:
         )
         final = Step(events=[*_drain(self.inbox), stop_ev], checkpoint=self.proc.checkpoint())
         self.writer.q.put((final, None, self.proc.state_doc()))
+        events = [event_dict(e) for e in final.events]
+        for c in self.opts.consumers:
+            c.offer(("events", events))  # a view logs the stop too
+            c.close()
         self.writer.q.put(None)
         self.writer.join(timeout=60)
         for p in self.publishers:

@@ -31,6 +31,7 @@ from epicycle.apps.viewer.updates import (
     Marks,
     Series,
     Stamp,
+    Stamps,
     State,
     Ticks,
     Update,
@@ -189,6 +190,7 @@ class RerunSink:
         self.url: str | None = connect
         self._rr = rr
         self._configured: set[str] = set()
+        self._indexes: tuple[Stamps, list[Any]] | None = None
         self._rec = rr.RecordingStream("epicycle", recording_id=recording_id)
         bp = blueprint(averages)
         if save is not None:
@@ -298,14 +300,17 @@ class RerunSink:
     def _columns(self, u: Series) -> None:
         rr = self._rr
         st = u.stamps
-        indexes = [
-            rr.TimeColumn("time", duration=st.time_s),
-            rr.TimeColumn("carrier_mrev", sequence=st.carrier_mrev),
-        ]
-        if st.window is not None:
-            indexes.append(rr.TimeColumn("window", sequence=st.window))
+        if self._indexes is None or self._indexes[0] is not st:
+            # series sent together share their stamps (a waveform's min and max): built once
+            indexes = [
+                rr.TimeColumn("time", duration=st.time_s),
+                rr.TimeColumn("carrier_mrev", sequence=st.carrier_mrev),
+            ]
+            if st.window is not None:
+                indexes.append(rr.TimeColumn("window", sequence=st.window))
+            self._indexes = (st, indexes)
         self._rec.send_columns(
-            u.path, indexes=indexes, columns=rr.Scalars.columns(scalars=u.values)
+            u.path, indexes=self._indexes[1], columns=rr.Scalars.columns(scalars=u.values)
         )
 
 
