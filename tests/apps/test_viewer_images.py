@@ -101,3 +101,37 @@ def test_live_view_maps_at_most_once_per_period(minimal_config: GearboxConfig) -
     samples = np.concatenate([b["acc_ring"].samples for b in blocks])
     assert wave["lo"].min() == samples.min()
     assert wave["hi"].max() == samples.max()
+
+
+def test_live_view_without_a_vibration_channel_draws_waveforms_only(
+    minimal_config: GearboxConfig,
+) -> None:
+    import math
+
+    from epicycle.apps.viewer import content
+    from epicycle.apps.viewer.live import WAVEFORM_ROWS_PER_TICK, LiveView
+
+    out = UpdateQueue(maxsize=100_000)
+    view = LiveView(minimal_config, out)
+    blocks = [b.select(["tacho"]) for b in _bench_blocks(6.0)]
+    for b in blocks:
+        view.block(b)
+    view.finish()
+    out.close()
+    got = []
+    while (u := out.get()) is not None:
+        got.append(u)
+    # nothing to order-track: no snapshot, no image, but the tacho's min/max envelope
+    assert view.counts.ticks == 0
+    assert not [u for u in got if isinstance(u, MapImage)]
+    samples = np.concatenate([b["tacho"].samples for b in blocks])
+    lo = np.concatenate([u.values for u in got if u.path == "/waveform/tacho/min"])
+    hi = np.concatenate([u.values for u in got if u.path == "/waveform/tacho/max"])
+    # one contiguous run, reduced and sent at the end: ceil(N / k) rows, merged down to at
+    # most WAVEFORM_ROWS_PER_TICK (k = fs / WAVEFORM_RATE_HZ samples a row)
+    k = round(blocks[0]["tacho"].fs_hz / content.WAVEFORM_RATE_HZ)
+    rows = math.ceil(samples.size / k)
+    merged = math.ceil(rows / math.ceil(rows / WAVEFORM_ROWS_PER_TICK))
+    assert lo.size == hi.size == merged
+    assert lo.min() == samples.min()
+    assert hi.max() == samples.max()
