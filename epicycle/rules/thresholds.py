@@ -41,7 +41,7 @@ indicator (``baseline.py``), whose large values mean "far from healthy" in any d
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any, Literal
 
 import numpy as np
@@ -151,7 +151,7 @@ def fit_transform(samples: ArrayLike, kind: TransformKind | Literal["auto"] = "a
             raise ValueError("box-cox transform needs positive samples")
         scale = float(np.median(x))
         u = x / scale
-        lm = _bounded_lambda(lambda lam: -_power_llf(u, lam, "box-cox"), "box-cox")
+        lm = _bounded_lambda(_neg_llf(u, "box-cox"), "box-cox")
         return Transform("box-cox", 0.0, scale, lm)
     loc = float(np.median(x))
     iqr = float(np.subtract(*np.percentile(x, [75, 25])))
@@ -159,24 +159,38 @@ def fit_transform(samples: ArrayLike, kind: TransformKind | Literal["auto"] = "a
     if kind == "none":
         return Transform("none", loc, scale, 1.0)
     u = (x - loc) / scale
-    lm = _bounded_lambda(lambda lam: -_power_llf(u, lam, "yeo-johnson"), "yeo-johnson")
+    lm = _bounded_lambda(_neg_llf(u, "yeo-johnson"), "yeo-johnson")
     return Transform("yeo-johnson", loc, scale, lm)
 
 
-def _power_llf(u: NDArray[np.float64], lm: float, kind: str) -> float:
+def _power_llf(u: NDArray[np.float64], lm: float, kind: str, log_sum: float | None = None) -> float:
     """Profile log-likelihood of λ (Box & Cox 1964 eq. 8; Yeo & Johnson 2000 eq. 3.1).
 
     Same values as ``scipy.stats.boxcox_llf`` / ``yeojohnson_llf`` without their per-call
-    overhead (the λ search calls it ~20 times per indicator and bin).
+    overhead (the λ search calls it ~20 times per indicator and bin). ``log_sum`` is the
+    Jacobian's sum of logs, which does not depend on λ (:func:`_log_sum`).
     """
+    if log_sum is None:
+        log_sum = _log_sum(u, kind)
     if kind == "box-cox":
         y = np.log(u) if abs(lm) < 1e-12 else (np.power(u, lm) - 1.0) / lm
-        jac = (lm - 1.0) * float(np.sum(np.log(u)))
     else:
         y = _yeo_johnson(u, lm)
-        jac = (lm - 1.0) * float(np.sum(np.sign(u) * np.log1p(np.abs(u))))
-    var = float(np.var(y))
-    return -0.5 * u.size * math.log(var) + jac if var > 0 else -math.inf
+    d = y - y.mean()
+    var = float(d @ d) / u.size  # np.var's own overhead was most of the λ search
+    return -0.5 * u.size * math.log(var) + (lm - 1.0) * log_sum if var > 0 else -math.inf
+
+
+def _log_sum(u: NDArray[np.float64], kind: str) -> float:
+    if kind == "box-cox":
+        return float(np.sum(np.log(u)))
+    return float(np.sum(np.sign(u) * np.log1p(np.abs(u))))
+
+
+def _neg_llf(u: NDArray[np.float64], kind: str) -> Any:
+    """−llf(λ) of ``u`` for the λ search, with the λ-free Jacobian term computed once."""
+    log_sum = _log_sum(u, kind)
+    return lambda lam: -_power_llf(u, lam, kind, log_sum)
 
 
 def _bounded_lambda(neg_llf: Any, kind: str) -> float:
@@ -349,7 +363,11 @@ class TailModel:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able parameters."""
-        out = asdict(self)
+        # field by field: dataclasses.asdict deep-copies every float of sorted_tail (it was
+        # a third of a baseline's fitting time)
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["transform"] = asdict(self.transform)
+        out["nig"] = asdict(self.nig)
         out["sorted_tail"] = list(self.sorted_tail)
         return out
 
@@ -440,13 +458,20 @@ def gpd_pwm(exceedances: ArrayLike) -> tuple[float, float]:
     Closed form, robust for the small exceedance samples of alarm limits (ξ < 0.5); Hosking's
     k is −ξ in Coles' convention used here.
     """
-    y = np.sort(np.asarray(exceedances, dtype=np.float64))
-    n = y.size
-    a0 = float(y.mean())
-    a1 = float(np.mean((1.0 - (np.arange(1, n + 1) - 0.35) / n) * y))
+    xi, sigma = _gpd_pwm_rows(np.asarray(exceedances, dtype=np.float64)[None, :])
+    return float(xi[0]), float(sigma[0])
+
+
+def _gpd_pwm_rows(
+    samples: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`gpd_pwm` of every row of ``samples`` (rows × exceedances)."""
+    y = np.sort(samples, axis=1)
+    n = y.shape[1]
+    a0 = y.mean(axis=1)
+    a1 = np.mean((1.0 - (np.arange(1, n + 1) - 0.35) / n) * y, axis=1)
     k = a0 / (a0 - 2.0 * a1) - 2.0
-    sigma = 2.0 * a0 * a1 / (a0 - 2.0 * a1)
-    return -k, sigma
+    return -k, 2.0 * a0 * a1 / (a0 - 2.0 * a1)
 
 
 def gpd_fit(exceedances: ArrayLike) -> tuple[float, float]:
@@ -466,11 +491,17 @@ def gpd_fit(exceedances: ArrayLike) -> tuple[float, float]:
     PFA 1e-4 … 1.5e-3). With more exceedances the estimate stands (Gaussian samples of 3000:
     the designed PFA within ±35 % at 1e-2).
     """
-    y = np.asarray(exceedances, dtype=np.float64)
-    xi, sigma = gpd_pwm(y)
-    if xi < 0 and y.size < GPD_FREE_SHAPE_EXCEEDANCES:
-        return 0.0, float(np.mean(y))
-    return xi, sigma
+    xi, sigma = _gpd_fit_rows(np.asarray(exceedances, dtype=np.float64)[None, :])
+    return float(xi[0]), float(sigma[0])
+
+
+def _gpd_fit_rows(
+    samples: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`gpd_fit` of every row of ``samples`` (rows × exceedances), vectorised."""
+    xi, sigma = _gpd_pwm_rows(samples)
+    short = (xi < 0) & (samples.shape[1] < GPD_FREE_SHAPE_EXCEEDANCES)
+    return np.where(short, 0.0, xi), np.where(short, samples.mean(axis=1), sigma)
 
 
 def _gpd_bootstrap_interval(
@@ -481,12 +512,14 @@ def _gpd_bootstrap_interval(
     u, _, _, zeta = _gpd_params(tm)
     x = np.array(tm.sorted_tail)
     exc = x[x > u] - u
-    rng = np.random.default_rng(seed)
-    qs = []
-    for _ in range(n_boot):
-        xi, sigma = gpd_fit(rng.choice(exc, exc.size))
-        boot = TailModel("gpd", tm.n, tm.transform, tm.nig, u, xi, sigma, zeta)
-        qs.append(_gpd_quantile(boot, pfa))
+    # all resamples in one draw: the same integers, row by row, as n_boot draws of exc.size
+    resamples = np.random.default_rng(seed).choice(exc, (n_boot, exc.size))
+    xi, sigma = _gpd_fit_rows(resamples)
+    r = pfa / zeta
+    with np.errstate(divide="ignore", invalid="ignore"):
+        qs = np.where(
+            np.abs(xi) < 1e-9, u - sigma * math.log(r), u + sigma / xi * (r ** (-xi) - 1.0)
+        )
     lo, hi = np.quantile(qs, [(1 - level) / 2, (1 + level) / 2])
     return float(lo), float(hi)
 

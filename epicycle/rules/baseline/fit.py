@@ -232,9 +232,9 @@ def detection_rates(base: Baseline, faulty: pd.DataFrame) -> dict[str, dict[str,
     out: dict[str, dict[str, dict[str, float]]] = {}
     for fault in sorted(set(labels)):
         rows = (labels == fault).to_numpy()
-        sub = faulty.loc[rows]
+        sub, prepared_sub = faulty.loc[rows], prepared.loc[rows]
         for name in base.indicators:
-            x = _column(prepared.loc[rows], name)
+            x = _column(prepared_sub, name)
             if np.isfinite(x).any():  # PD is undefined without a judged window
                 out.setdefault(name, {})[fault] = _pd_indicator(base, name, x, keys[rows])
         for key in base.health:

@@ -12,6 +12,7 @@ import json
 import logging
 import math
 from collections.abc import Mapping, Sequence
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
@@ -96,7 +97,11 @@ class TailDoc(_Doc):
         return cls.model_validate(tm.to_dict())
 
     def model(self) -> TailModel:
-        """The tail model."""
+        """The tail model (built once per document: judging asks for it per window batch)."""
+        return self._model
+
+    @cached_property
+    def _model(self) -> TailModel:
         return TailModel.from_dict(self.model_dump())
 
 
