@@ -201,7 +201,7 @@ def _per_window(pfa: float) -> float:
     return pfa
 
 
-def _levels(
+def rule_levels(
     base: Baseline | None, rule: Rule, name: str, bin_key: str, scale: PfaScale = _per_window
 ) -> decide.Levels:
     """On/off levels of one series; baseline references at the per-window PFA ``scale``
@@ -218,9 +218,13 @@ def _levels(
     return decide.Levels(a_on, min(a_off, a_on), max(m_on, a_on), min(m_off, max(m_on, a_on)))
 
 
-def _series(
+def group_series(
     table: pd.DataFrame, base: Baseline | None, group: Group
 ) -> list[tuple[str, NDArray[np.float64], NDArray[np.str_]]]:
+    """The series a rule group judges: its fused HI when the rule asks for one and the
+    baseline has it, else each of its indicators (operating-point normalised); each with the
+    operating bin of every window.
+    """
     bins = base.bins.keys_of(table) if base is not None else np.full(len(table), ALL)
     if group.rule.health_indicator and base is not None and group.key in base.health:
         return [
@@ -294,7 +298,7 @@ def judge_group(
     rule = group.rule
     gates = decide.gate_mask(table, rule.gates, bad_sensors)
     best: GroupResult | None = None
-    for name, values, bins in _series(table, base, group):
+    for name, values, bins in group_series(table, base, group):
         judged = gates & np.isfinite(values)
         if not judged.any():
             continue
@@ -303,17 +307,17 @@ def judge_group(
         keys = [str(b) for b in np.unique(bins)]
         if decision == "record":
             by_max = functools.partial(max_test_pfa, windows=n, count_test=r > 0)
-            per_bin = {b: _levels(base, rule, name, b, by_max) for b in keys}
+            per_bin = {b: rule_levels(base, rule, name, b, by_max) for b in keys}
             count_levels = None
             if r:
                 by_count = functools.partial(count_test_pfa, windows=n, r=r)
-                per_count = {b: _levels(base, rule, name, b, by_count) for b in keys}
+                per_count = {b: rule_levels(base, rule, name, b, by_count) for b in keys}
                 count_levels = [per_count[str(b)] for b in bins]
             level, levels = _record_level(
                 values, [per_bin[str(b)] for b in bins], count_levels, r, judged
             )
         else:
-            per_bin = {b: _levels(base, rule, name, b) for b in keys}
+            per_bin = {b: rule_levels(base, rule, name, b) for b in keys}
             levels = [per_bin[str(b)] for b in bins]
             reported, state = decide.run(
                 values,
@@ -417,8 +421,8 @@ def judged_series(
         if not rule.enabled:
             continue
         gates = decide.gate_mask(table, rule.gates, bad_sensors)
-        for name, values, bins in _series(table, base, group):
-            per_bin = {str(b): _levels(base, rule, name, str(b)) for b in np.unique(bins)}
+        for name, values, bins in group_series(table, base, group):
+            per_bin = {str(b): rule_levels(base, rule, name, str(b)) for b in np.unique(bins)}
             levels = [per_bin[str(b)] for b in bins]
             out.append(
                 JudgedSeries(

@@ -25,7 +25,7 @@ import pandas as pd
 
 from epicycle.rules import decide
 from epicycle.rules.baseline import Baseline
-from epicycle.rules.diagnosis import _levels, _series
+from epicycle.rules.diagnosis import group_series, rule_levels
 from epicycle.rules.ruleset import OPERATING_COLUMNS, Group, RuleSet
 
 _SEVERITY = {"alert": decide.ALERT, "alarm": decide.ALARM}
@@ -218,9 +218,9 @@ class StreamJudge:
         series = self.states.setdefault(key, {})
         best: tuple[float, str, float, float] | None = None  # (score, name, value, threshold)
         judged_any = False
-        for name, values, bins in _series(table, self.baseline, group):
+        for name, values, bins in group_series(table, self.baseline, group):
             value = float(values[0])
-            lv = _levels(self.baseline, rule, name, str(bins[0]))
+            lv = rule_levels(self.baseline, rule, name, str(bins[0]))
             st = series.get(name, decide.DecisionState())
             new = decide.step(
                 st,

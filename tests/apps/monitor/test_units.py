@@ -20,7 +20,7 @@ from epicycle.apps.monitor.sensors import SensorWatch
 from epicycle.config import load_config
 from epicycle.pipeline.streaming import IndicatorStream, StreamSettings, split_blocks
 from epicycle.rules import decide
-from epicycle.rules.diagnosis import _levels, _series
+from epicycle.rules.diagnosis import group_series, rule_levels
 from epicycle.rules.ruleset import ruleset_from_dict
 from epicycle.rules.stream_judge import StreamJudge
 from tests.apps.monitor import bench_signal
@@ -87,9 +87,11 @@ def test_stream_judge_steps_like_the_batch_decisions(cfg, rec) -> None:
     groups = rules.groups(table.columns)
     assert {"planet1", "planet2", "planet3"} <= set(groups)
     for key, group in groups.items():
-        ((name, values, _bins),) = _series(table, None, group)
+        ((name, values, _bins),) = group_series(table, None, group)
         gates = decide.gate_mask(table, group.rule.gates)
-        batch, _ = decide.run(values, _levels(None, group.rule, name, "all"), k=2, n=3, gates=gates)
+        batch, _ = decide.run(
+            values, rule_levels(None, group.rule, name, "all"), k=2, n=3, gates=gates
+        )
         assert reported[key] == batch.tolist(), key
     assert max(reported["planet3"]) == decide.ALARM  # the spall from 9 s on
     assert judge.states["planet3"]["planet3_fault_db"].events == ()  # drained, not growing
