@@ -71,14 +71,13 @@ def test_obma_of_an_lpm_run_up_finds_the_mode_the_mesh_orders_excite(tmp_path: P
         assert all(abs(m.frequency_hz / end_hz - 1) > 0.01 for m in res.modal.modes)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="with the pLSCF normal matrix formed through the basis projector (BLAS-independent) "
-    "no stable 522 Hz pole is selected on this record; the earlier pass came from an "
-    "ill-conditioned R⁻¹ and held single-threaded only (issue #15 note)",
-)
 def test_oma_of_a_stationary_lpm_record_finds_the_same_mode_and_flags_gmf_harmonics() -> None:
-    """Stationary 1000 rpm of the sun with a random load torque (broadband input)."""
+    """Stationary 1000 rpm of the sun with a random load torque (broadband input).
+
+    The load drives the rotational mode through one path, seen alike at every ring sensor:
+    OMA fits it with one principal reference (three channel references gave stable spurious
+    poles at 703 and 938 Hz, :mod:`epicycle.pipeline.modal.references`).
+    """
     from epicycle.apps.identify_cmd import _lines_hz
     from epicycle.pipeline.modal import identify_oma
 
@@ -97,6 +96,7 @@ def test_oma_of_a_stationary_lpm_record_finds_the_same_mode_and_flags_gmf_harmon
     carrier_hz = 1000 * 16 / 81 / 60
     lines = _lines_hz(cfg, carrier_hz, list(ORDERS), 1000.0)
     res = identify_oma([x], FS, (300.0, 1000.0), lines_hz=lines, segment_s=1.0, max_lag_s=0.1)
+    assert res.n_references == 1
     assert [m.frequency_hz for m in res.modes] == pytest.approx([522.4], rel=0.005)
     assert res.modes[0].damping_ratio == pytest.approx(_rayleigh(522.4), rel=0.10)
     # the mesh line in band (4 × GMF = 856 Hz, with its carrier-order sideband) is a harmonic

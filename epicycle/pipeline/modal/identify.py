@@ -15,10 +15,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from epicycle.pipeline.modal.half_spectra import correct_exponential_window, half_spectra
+from epicycle.pipeline.modal.half_spectra import (
+    correct_exponential_window,
+    half_spectra_from_cpsd,
+    welch_cpsd,
+)
 from epicycle.pipeline.modal.lscf import plscf
 from epicycle.pipeline.modal.lsfd import lsfd
 from epicycle.pipeline.modal.mac import mpc
+from epicycle.pipeline.modal.references import POWER_TOL, principal_references
 from epicycle.pipeline.modal.stabilization import (
     StabilityCriteria,
     StablePole,
@@ -44,11 +49,18 @@ class IdentifiedMode:
 
 @dataclass(frozen=True)
 class ModalResult:
-    """Modes, flagged harmonics (Hz) and the stabilization diagram they came from."""
+    """Modes, flagged harmonics (Hz), the stabilization diagram and the references used.
+
+    ``reference_power`` (OMA) is the band covariance's eigenvalues relative to the largest;
+    ``n_references`` of them were kept as principal references
+    (:mod:`~epicycle.pipeline.modal.references`).
+    """
 
     modes: list[IdentifiedMode]
     harmonics_hz: list[float] = field(default_factory=list)
     diagram: list[StablePole] = field(default_factory=list)
+    n_references: int = 0
+    reference_power: list[float] = field(default_factory=list)
 
 
 def identify_matrix(
@@ -157,10 +169,14 @@ def identify_oma(
     criteria: StabilityCriteria = DEFAULT_CRITERIA,
     segment_s: float = 4.0,
     max_lag_s: float = 0.5,
+    reference_power_tol: float = POWER_TOL,
 ) -> ModalResult:
-    """Operational modal analysis of stationary multichannel records (all channels references).
+    """Operational modal analysis of stationary multichannel records.
 
-    The half-spectra of several records (same channels, same rate) are averaged.
+    The Welch cross-spectra of several records (same channels, same rate) are averaged; the
+    references are the band's principal components above ``reference_power_tol``
+    (:func:`~epicycle.pipeline.modal.references.principal_references`: as many as the
+    response has independent directions, the lines left out), every channel an output.
 
     Parameters
     ----------
@@ -171,36 +187,49 @@ def identify_oma(
     band_hz : (float, float)
         Band to identify in, Hz.
     lines_hz : array_like
-        Kinematic lines to flag as harmonics (:func:`split_harmonics`), Hz.
+        Kinematic lines to flag as harmonics (:func:`split_harmonics`) and to leave out of
+        the reference choice, Hz.
     max_order, criteria
         As for :func:`identify_matrix`.
     segment_s, max_lag_s
-        Welch segment and correlation length (:func:`half_spectra`), s.
+        Welch segment and correlation length
+        (:func:`~epicycle.pipeline.modal.half_spectra.half_spectra`), s.
+    reference_power_tol : float
+        Smallest band power of a kept reference direction relative to the strongest;
+        0 keeps one reference per channel.
 
     Returns
     -------
     ModalResult
     """
     spectra = []
-    beta = 0.0
-    freqs = np.zeros(0)
+    freqs_w = np.zeros(0)
+    nper = 0
     for x in records:
         xx = np.asarray(x, dtype=float)
         if xx.ndim != 2 or xx.shape[0] < 2:
             raise ValueError("OMA needs at least two response channels")
-        freqs, s_plus, beta = half_spectra(xx, fs_hz, segment_s=segment_s, max_lag_s=max_lag_s)
-        spectra.append(s_plus)
+        if not 0 < round(max_lag_s * fs_hz) <= round(segment_s * fs_hz) // 2:
+            raise ValueError("max_lag_s must be positive and at most half of segment_s")
+        freqs_w, cpsd, nper = welch_cpsd(xx, fs_hz, segment_s=segment_s)
+        spectra.append(cpsd)
     if not spectra:
         raise ValueError("no records")
     if len({s.shape for s in spectra}) != 1:
         raise ValueError("records differ in channels")
-    s_mean = np.mean(spectra, axis=0)
+    cpsd_mean = np.mean(spectra, axis=0)
+    weights, power = principal_references(
+        freqs_w, cpsd_mean, band_hz, lines_hz=lines_hz, power_tol=reference_power_tol
+    )
+    freqs, s_plus, beta = half_spectra_from_cpsd(
+        cpsd_mean @ weights, fs_hz, nper, max_lag_s=max_lag_s
+    )
     # The exponential window adds β/ω to each pole's damping: widen the ceiling accordingly.
     ceiling = criteria.damping_max + beta / (2 * np.pi * max(band_hz[0], 1e-9))
     crit = replace(criteria, damping_max=ceiling)
     modes, diagram = identify_matrix(
         freqs,
-        s_mean,
+        s_plus,
         band_hz,
         max_order=max_order,
         criteria=crit,
@@ -209,4 +238,4 @@ def identify_oma(
     )
     modes, harmonics = split_harmonics(modes, lines_hz)
     modes = [m for m in modes if m.damping_ratio <= criteria.damping_max]
-    return ModalResult(modes, harmonics, diagram)
+    return ModalResult(modes, harmonics, diagram, weights.shape[1], power.tolist())
