@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from epicycle.errors import ConfigError
+from epicycle.pipeline.modal.mac import subspace_mac
 
 FloatArray = NDArray[np.float64]
 MODE_TYPES = ("R", "T", "P")
@@ -133,17 +134,15 @@ def mac_matrix(
 
     ``model_shapes[j]`` is (n_obs, multiplicity): the model mode read at the targets'
     coordinates; MAC = ‖Qᴴψ‖²/‖ψ‖² with Q an orthonormal basis of the eigenspace, which is
-    the largest MAC of ψ with any vector of that space. Rows without a shape are NaN.
+    the largest MAC of ψ with any vector of that space
+    (:func:`~epicycle.pipeline.modal.mac.subspace_mac`). Rows without a shape are NaN.
     """
     out = np.full((len(target_shapes), len(model_shapes)), np.nan)
     for j, phi in enumerate(model_shapes):
-        q, _ = np.linalg.qr(np.asarray(phi, dtype=float).reshape(len(phi), -1))
+        space = np.asarray(phi, dtype=float).reshape(len(phi), -1)
         for i, psi in enumerate(target_shapes):
-            if psi is None:
-                continue
-            psi_c = np.asarray(psi, dtype=complex)
-            norm = float(np.vdot(psi_c, psi_c).real)
-            out[i, j] = float(np.sum(np.abs(q.T @ psi_c) ** 2) / norm) if norm > 0 else 0.0
+            if psi is not None:
+                out[i, j] = subspace_mac(space, psi)
     return out
 
 

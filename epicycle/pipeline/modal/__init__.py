@@ -12,7 +12,7 @@ from epicycle.pipeline.modal.identify import (
 )
 from epicycle.pipeline.modal.lscf import Poles, plscf
 from epicycle.pipeline.modal.lsfd import lsfd
-from epicycle.pipeline.modal.mac import auto_mac, mac, mpc
+from epicycle.pipeline.modal.mac import auto_mac, mac, mpc, subspace_mac
 from epicycle.pipeline.modal.obma import ObmaResult, identify_obma
 from epicycle.pipeline.modal.order_sweeps import (
     OrderFunctions,
@@ -57,5 +57,6 @@ __all__ = [
     "select_poles",
     "split_harmonics",
     "stabilization",
+    "subspace_mac",
     "sweep_effect",
 ]

@@ -43,6 +43,39 @@ def mac(phi_a: ArrayLike, phi_b: ArrayLike, weight: ArrayLike | None = None) -> 
     return np.asarray(out.real, dtype=float)
 
 
+def subspace_mac(basis: ArrayLike, v: ArrayLike) -> float:
+    """MAC of ``v`` with the nearest vector of the span of ``basis``'s columns.
+
+    ``‖Qᴴv‖² / ‖v‖²`` with ``Q`` an orthonormal basis of the span; for one column it is the
+    :func:`mac`. A repeated root's vectors are arbitrary inside their eigenspace (planet modes of
+    an axisymmetric set, from one model order to the next or between test and model), and only
+    the space is comparable.
+
+    Parameters
+    ----------
+    basis : array_like
+        ``(n_dof, k)`` vectors spanning the space (a 1-D vector is one column), real or complex.
+    v : array_like
+        ``(n_dof,)`` vector.
+
+    Returns
+    -------
+    float
+        In [0, 1]; 0 for a zero ``v``.
+    """
+    b = np.asarray(basis, dtype=complex)
+    b = b[:, None] if b.ndim == 1 else b
+    vv = np.asarray(v, dtype=complex).ravel()
+    if b.shape[0] != vv.size:
+        raise ValueError(f"basis has {b.shape[0]} DOFs, the vector {vv.size}")
+    norm = float(np.real(np.vdot(vv, vv)))
+    if norm <= 0:
+        return 0.0
+    q, _ = np.linalg.qr(b)
+    proj = q.conj().T @ vv
+    return float(np.real(np.vdot(proj, proj)) / norm)
+
+
 def auto_mac(phi: ArrayLike) -> FloatArray:
     """MAC of a shape set with itself (:func:`mac`), ``(n, n)`` with ones on the diagonal."""
     return mac(phi, phi)

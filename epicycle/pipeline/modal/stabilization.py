@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from epicycle.pipeline.modal.lscf import Poles
-from epicycle.pipeline.modal.mac import mac
+from epicycle.pipeline.modal.mac import subspace_mac
 
 FloatArray = NDArray[np.float64]
 
@@ -79,20 +79,6 @@ class SelectedPole:
     damping_std: float
 
 
-def _subspace_mac(previous: NDArray[np.complex128], v: NDArray[np.complex128]) -> float:
-    """Squared cosine between ``v`` and the span of the previous order's nearby vectors.
-
-    For one nearby pole this is the MAC; for a repeated root (axisymmetric planet modes) the
-    participation vectors of its poles are arbitrary inside a common subspace from one order
-    to the next, and only the subspace is stable.
-    """
-    if previous.shape[0] == 1:
-        return float(mac(previous[0], v)[0, 0])
-    q, _ = np.linalg.qr(previous.T)
-    proj = q.conj().T @ v
-    return float(np.real(np.vdot(proj, proj)) / max(float(np.real(np.vdot(v, v))), 1e-300))
-
-
 def stabilization(
     poles: list[Poles], criteria: StabilityCriteria | None = None
 ) -> list[StablePole]:
@@ -124,7 +110,8 @@ def stabilization(
                 sf = bool(df[j] <= criteria.frequency_tol)
                 sd = bool(abs(prev.damping_ratio[j] - z) <= criteria.damping_tol * z)
                 near = df <= criteria.frequency_tol
-                sv = _subspace_mac(prev.participation[near], v) >= criteria.mac_min if sf else False
+                if sf:
+                    sv = subspace_mac(prev.participation[near].T, v) >= criteria.mac_min
             out.append(StablePole(cur.order, float(f), float(z), v, sf, sd, sv))
         prev = cur
     return out

@@ -15,6 +15,7 @@ from epicycle.pipeline.modal import (
     mpc,
     plscf,
     split_harmonics,
+    subspace_mac,
 )
 from epicycle.pipeline.modal.stabilization import StablePole, select_poles
 from tests.pipeline.modal import modal_model as mm
@@ -78,6 +79,12 @@ def test_mac_and_mpc_invariants() -> None:
     assert mac([1.0, 0.0], [0.0, 1.0])[0, 0] == 0.0
     assert mpc(phi[:, 0] * np.exp(0.7j)) == pytest.approx(1.0)
     assert mpc(np.array([1.0, 1j])) == pytest.approx(0.0, abs=1e-12)
+    # subspace MAC: any vector of the span gives 1, one column is the MAC, orthogonal gives 0
+    assert subspace_mac(phi[:, :2], phi[:, 0] - 2.5j * phi[:, 1]) == pytest.approx(1.0)
+    assert subspace_mac(phi[:, 0], phi[:, 1]) == pytest.approx(mac(phi[:, 0], phi[:, 1])[0, 0])
+    q, _ = np.linalg.qr(phi)
+    assert subspace_mac(q[:, :2], q[:, 2]) == pytest.approx(0.0, abs=1e-20)
+    assert subspace_mac(phi[:, :2], np.zeros(6)) == 0.0
 
 
 def test_m_orthogonal_lpm_modes() -> None:
