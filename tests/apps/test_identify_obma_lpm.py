@@ -78,7 +78,7 @@ def test_oma_of_a_stationary_lpm_record_finds_the_same_mode_and_flags_gmf_harmon
     OMA fits it with one principal reference (three channel references gave stable spurious
     poles at 703 and 938 Hz, :mod:`epicycle.pipeline.modal.references`).
     """
-    from epicycle.apps.identify_cmd import _lines_hz
+    from epicycle.apps.identify_cmd import MAX_LAG_S, SEGMENT_S, _lines_hz
     from epicycle.pipeline.modal import identify_oma
 
     raw = _single_set_raw()
@@ -95,12 +95,15 @@ def test_oma_of_a_stationary_lpm_record_finds_the_same_mode_and_flags_gmf_harmon
     x = np.vstack([rec.channels[f"acc{i}"].samples for i in range(3)])
     carrier_hz = 1000 * 16 / 81 / 60
     lines = _lines_hz(cfg, carrier_hz, list(ORDERS), 1000.0)
-    res = identify_oma([x], FS, (300.0, 1000.0), lines_hz=lines, segment_s=1.0, max_lag_s=0.1)
-    assert res.n_references == 1
-    assert [m.frequency_hz for m in res.modes] == pytest.approx([522.4], rel=0.005)
-    assert res.modes[0].damping_ratio == pytest.approx(_rayleigh(522.4), rel=0.10)
-    # the mesh line in band (4 × GMF = 856 Hz, with its carrier-order sideband) is a harmonic
-    assert res.harmonics_hz
     gmf = 65 * carrier_hz
-    for f in res.harmonics_hz:
-        assert min(abs(f / (k * gmf) - 1) for k in range(1, 5)) < 0.01
+    # the test's short segments and the CLI's defaults (4 s Welch segments, 0.5 s lags)
+    for segment_s, max_lag_s in ((1.0, 0.1), (SEGMENT_S, MAX_LAG_S)):
+        res = identify_oma([x], FS, (300.0, 1000.0), lines_hz=lines, segment_s=segment_s,
+                           max_lag_s=max_lag_s)  # fmt: skip
+        assert res.n_references == 1
+        assert [m.frequency_hz for m in res.modes] == pytest.approx([522.4], rel=0.005)
+        assert res.modes[0].damping_ratio == pytest.approx(_rayleigh(522.4), rel=0.10)
+        # the mesh line in band (4 × GMF = 856 Hz, with its carrier-order sideband) is a harmonic
+        assert res.harmonics_hz
+        for f in res.harmonics_hz:
+            assert min(abs(f / (k * gmf) - 1) for k in range(1, 5)) < 0.01
