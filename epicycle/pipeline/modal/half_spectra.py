@@ -147,19 +147,13 @@ def half_spectra(
         Reference channel indices (default: all channels).
     segment_s : float
         Welch segment length, s (Hann, 50 % overlap).
-    max_lag_s : float
-        Longest correlation lag kept, s (≤ half the segment).
-    end_weight : float
-        Exponential window value at the longest lag (sets ``β = −ln(end_weight)/max_lag_s``).
+    max_lag_s, end_weight : float
+        Correlation length (s) and exponential window (:func:`half_spectra_from_cpsd`).
 
     Returns
     -------
-    freqs_hz : ndarray
-        Frequency lines, Hz (resolution ``1/(2 max_lag_s)``).
-    s_plus : ndarray
-        ``(n_freq, n_channels, n_refs)`` complex half-spectra.
-    beta_per_s : float
-        Decay rate the exponential window added to every pole, 1/s.
+    freqs_hz, s_plus, beta_per_s
+        As :func:`half_spectra_from_cpsd`, ``s_plus`` of shape ``(n_freq, n_channels, n_refs)``.
     """
     _, s, nper = welch_cpsd(x, fs_hz, segment_s=segment_s)
     if refs is not None:
