@@ -206,6 +206,25 @@ def rule_levels(
 ) -> decide.Levels:
     """On/off levels of one series; baseline references at the per-window PFA ``scale``
     gives for the designed one (default: the per-window design itself).
+
+    Parameters
+    ----------
+    base : Baseline or None
+        The baseline the rule's ``alert``/``alarm``/``pfa:<p>`` references resolve in (None:
+        the rule's levels must be numbers).
+    rule : Rule
+        The rule (on and off levels of alert and alarm).
+    name : str
+        The series (indicator or ``hi:<key>``).
+    bin_key : str
+        Operating bin of the window(s).
+    scale : callable
+        Designed PFA → per-window PFA (Šidák over a record's windows for the record decision).
+
+    Returns
+    -------
+    decide.Levels
+        Alert on/off and alarm on/off levels, ordered so that off ≤ on and alarm ≥ alert.
     """
     refs = (rule.alert, rule.alert_off, rule.alarm, rule.alarm_off)
     if base is None:
