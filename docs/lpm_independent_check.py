@@ -115,9 +115,8 @@ def build(raw: dict, reading: str, single: bool) -> tuple[np.ndarray, np.ndarray
             k_tilt = t["tilting_stiffness_nm_per_rad"]
             k_rot = t.get("torsional_stiffness_nm_per_rad", 0.0)
             if body == "ring":
-                k_rot = (
-                    lpm["bench"]["test_ring_torsional_stiffness_nm_per_rad"] if s == "test" else RIGID
-                )
+                restraint = lpm["bench"]["test_ring_torsional_stiffness_nm_per_rad"]
+                k_rot = restraint if s == "test" else RIGID
             on_rho = reading == "study"
             k_tilt_rho = k_tilt if on_rho else k_tilt / r**2
             k_rot_rho = k_rot if (on_rho and k_rot < RIGID) else k_rot / r**2
@@ -227,6 +226,7 @@ def ours(raw: dict, reading: str, single: bool) -> np.ndarray:
 
 
 def main() -> None:
+    """Print both models' frequencies for the chosen reading."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default=str(CONFIG))
     ap.add_argument("--reading", choices=("study", "physical"), default="study")

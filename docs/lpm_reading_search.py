@@ -115,9 +115,7 @@ def _grid(base, extra):  # type: ignore[no-untyped-def]
         for ground in GROUNDS:
             p0 = reading_params(base, rot, tilt, inertia, shaft_rot, GROUNDS[ground], "rigid", True)
             for kw in extra:
-                modes = [
-                    (m.frequency_hz, m.type) for m in modes_of(assemble(_scaled(p0, **kw))).modes
-                ]
+                modes = modes_of(assemble(_scaled(p0, **kw))).typed_frequencies()
                 tm, om, agree = type_matched_error(modes)
                 below = sum(f < 815 * 1.001 for f, _ in modes)
                 rows.append(
@@ -173,7 +171,7 @@ def main() -> None:
     for rot, tilt, inertia, shaft_rot, ground, rring, twist in itertools.product(*axes):
         p = reading_params(base, rot, tilt, inertia, shaft_rot, GROUNDS[ground], rring, twist)
         modes = modes_of(assemble(p))
-        ml = [(m.frequency_hz, m.type) for m in modes.modes]
+        ml = modes.typed_frequencies()  # the two sets' coincident twins count twice
         tm, om, agree = type_matched_error(ml)
         below = sum(f < 815 * 1.001 for f, _ in ml)
         rows.append(

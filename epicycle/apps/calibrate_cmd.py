@@ -25,9 +25,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="calibrated config to write (TOML)")
     p.add_argument(
-        "--params", default=None, help="comma-separated parameter groups (default: by sensitivity)"
+        "--params",
+        default=None,
+        help="comma-separated parameter groups, or 'detailed' (one per set, body and direction;"
+        " default: chosen by sensitivity)",
     )
     p.add_argument("--bounds", default=None, help="LOW,HIGH bounds of every scale (default 0.1,10)")
+    p.add_argument(
+        "--bound",
+        action="append",
+        default=[],
+        metavar="PATTERN=LOW,HIGH",
+        help="bounds of the groups whose name matches PATTERN (fnmatch; repeatable, first wins)",
+    )
+    p.add_argument(
+        "--defensible-bounds",
+        action="store_true",
+        help="meshes ×0.5–×2, every other group ×0.1–×10 (after any --bound)",
+    )
+    p.add_argument(
+        "--prior-weight",
+        type=float,
+        default=0.0,
+        help="weight w of the residuals w·ln(scale) pulling every scale toward 1 (default 0)",
+    )
     p.add_argument(
         "--starts", type=int, default=1, help="local fits from random starts (default 1: nominal)"
     )
@@ -46,7 +67,23 @@ def _bounds(text: str | None) -> tuple[float, float]:
         lo, hi = (float(v) for v in text.split(","))
     except ValueError:
         raise ConfigError("--bounds", f"expected LOW,HIGH, got {text!r}") from None
+    if not (0 < lo < 1 < hi):
+        raise ConfigError("--bounds", f"need 0 < LOW < 1 < HIGH, got {text!r}")
     return lo, hi
+
+
+def _patterns(args: argparse.Namespace) -> tuple[tuple[str, tuple[float, float]], ...]:
+    from epicycle.models.lpm.calibration_groups import DEFENSIBLE_BOUNDS
+
+    out = []
+    for text in args.bound:
+        pattern, sep, values = text.partition("=")
+        if not sep or not pattern:
+            raise ConfigError("--bound", f"expected PATTERN=LOW,HIGH, got {text!r}")
+        out.append((pattern, _bounds(values)))
+    if args.defensible_bounds:
+        out += DEFENSIBLE_BOUNDS
+    return tuple(out)
 
 
 def _provenance(config: str, targets: str, result_json: dict[str, Any]) -> str:
@@ -76,7 +113,14 @@ def run(args: argparse.Namespace) -> int:
     if args.starts < 1:
         raise ConfigError("--starts", f"must be ≥ 1, got {args.starts}")
     result = calibrate(
-        raw, targets, params, bounds=_bounds(args.bounds), starts=args.starts, seed=args.seed
+        raw,
+        targets,
+        params,
+        bounds=_bounds(args.bounds),
+        bound_patterns=_patterns(args),
+        prior_weight=args.prior_weight,
+        starts=args.starts,
+        seed=args.seed,
     )
     report = result.to_json_dict()
     text = Path(args.config).read_text(encoding="utf-8")
@@ -91,12 +135,16 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
-    print(f"{result.status}  pairing: {result.pairing}  condition: {result.condition:.3g}")
-    lo, hi = result.bounds
+    condition = f"condition: {result.condition:.3g}"
+    if result.regularised_condition is not None:
+        condition += f" (with the prior w = {result.prior_weight:g}: "
+        condition += f"{result.regularised_condition:.3g})"
+    print(f"{result.status}  pairing: {result.pairing}  {condition}")
     if result.unidentified:
         print(f"  not seen by the targets (left unchanged by the data): {result.unidentified}")
     for g, s in result.scales.items():
-        print(f"  {g:<14} ×{s:<10.4g} bounds [{lo:g}, {hi:g}]")
+        lo, hi = result.bounds_of(g)
+        print(f"  {g:<24} ×{s:<10.4g} bounds [{lo:g}, {hi:g}]")
     print(f"{'target Hz':>10} {'type':>4} {'before':>9} {'after':>9} {'err %':>7}")
     for m in result.modes:
         kind = m.type or "-"

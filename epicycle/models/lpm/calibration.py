@@ -34,6 +34,15 @@ from scipy.optimize import least_squares, nnls
 from epicycle.config import config_from_dict
 from epicycle.errors import ConfigError
 from epicycle.models.lpm.assembly import Assembly, assemble
+from epicycle.models.lpm.calibration_groups import (
+    GROUPS,
+    expand,
+    group_bounds,
+    overlapping,
+    present,
+    scaled_values,
+    set_value,
+)
 from epicycle.models.lpm.modal import Modes, modes_of
 from epicycle.models.lpm.modal_targets import TargetMode, mac_matrix, pair_modes
 from epicycle.models.lpm.params import model_params
@@ -42,96 +51,16 @@ from epicycle.models.solver.integrate import small_blas
 FloatArray = NDArray[np.float64]
 MAX_CONDITION = 1e3
 DEFAULT_BOUNDS = (0.1, 10.0)
-_BODIES = ("sun", "ring", "carrier")
-_SETS = ("reaction", "test")
-
-
-def _keys(bodies: tuple[str, ...], key: str) -> tuple[str, ...]:
-    """``lpm.<body>.<key>`` and its per-set bench overrides."""
-    base = tuple(f"lpm.{b}.{key}" for b in bodies)
-    return base + tuple(f"lpm.bench.{s}.{b}.{key}" for s in _SETS for b in bodies)
-
-
-def _shaft(name: str) -> tuple[str, ...]:
-    return tuple(
-        f"lpm.bench.{name}.{k}"
-        for k in (
-            "flexural_stiffness_n_per_m",
-            "torsional_stiffness_nm_per_rad",
-            "axial_stiffness_n_per_m",
-            "tilting_stiffness_nm_per_rad",
-        )
-    )
-
-
-#: Parameter groups: name → config keys multiplied by one scale (keys absent are skipped;
-#: ``mesh`` is ``sun_mesh`` and ``ring_mesh`` together).
-GROUPS: dict[str, tuple[str, ...]] = {
-    "sun_mesh": ("lpm.mesh.sun_planet_stiffness_n_per_m",),
-    "ring_mesh": ("lpm.mesh.ring_planet_stiffness_n_per_m",),
-    "mesh": ("lpm.mesh.sun_planet_stiffness_n_per_m", "lpm.mesh.ring_planet_stiffness_n_per_m"),
-    "bearing": _keys(_BODIES, "bearing_stiffness_n_per_m"),
-    "axial": _keys(_BODIES, "axial_stiffness_n_per_m"),
-    "planet_bearing": _keys(("planet",), "bearing_stiffness_n_per_m")
-    + _keys(("planet",), "axial_stiffness_n_per_m"),
-    "tilt": _keys((*_BODIES, "planet"), "tilting_stiffness_nm_per_rad"),
-    "sun_shaft": _shaft("sun_shaft"),
-    "carrier_shaft": _shaft("carrier_shaft"),
-    "restraint": ("lpm.bench.test_ring_torsional_stiffness_nm_per_rad",),
-}
-#: Candidates of the automatic choice (disjoint groups).
-CANDIDATES = tuple(g for g in GROUPS if g != "mesh")
-
-
-def _get(raw: dict[str, Any], path: str) -> float | None:
-    node: Any = raw
-    for part in path.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return float(node) if isinstance(node, int | float) and not isinstance(node, bool) else None
-
-
-def _set(raw: dict[str, Any], path: str, value: float) -> None:
-    *head, last = path.split(".")
-    node = raw
-    for part in head:
-        node = node[part]
-    node[last] = value
 
 
 def _copy(raw: dict[str, Any]) -> dict[str, Any]:
     return {k: _copy(v) if isinstance(v, dict) else v for k, v in raw.items()}
 
 
-def scaled_values(raw: dict[str, Any], scales: dict[str, float]) -> dict[str, float]:
-    """New values of every config key touched by ``scales``.
-
-    Parameters
-    ----------
-    raw : dict
-        Parsed TOML config.
-    scales : dict
-        Group of :data:`GROUPS` → scale factor.
-
-    Returns
-    -------
-    dict
-        Dotted key path → scaled value (SI, the key's own unit); keys absent from ``raw`` skipped.
-    """
-    out: dict[str, float] = {}
-    for group, s in scales.items():
-        for path in GROUPS[group]:
-            v = _get(raw, path)
-            if v is not None:
-                out[path] = v * s
-    return out
-
-
 def _assembly(raw: dict[str, Any], scales: dict[str, float]) -> Assembly:
     data = _copy(raw)
     for path, v in scaled_values(raw, scales).items():
-        _set(data, path, v)
+        set_value(data, path, v)
     return assemble(model_params(config_from_dict(data)))
 
 
@@ -162,13 +91,12 @@ def linear_stiffness(
     ConfigError
         A group overlaps another, is absent from the config, or enters non-linearly.
     """
-    seen: set[str] = set()
-    for g in groups:
+    for n, g in enumerate(groups):
         if g not in GROUPS:
             raise ConfigError("params", f"unknown parameter {g!r}; known: {', '.join(GROUPS)}")
-        if seen & set(GROUPS[g]):
-            raise ConfigError("params", f"{g!r} overlaps another chosen parameter")
-        seen |= set(GROUPS[g])
+        for h in groups[:n]:
+            if overlapping(g, h):
+                raise ConfigError("params", f"{g!r} overlaps {h!r}, another chosen parameter")
     asm = _assembly(raw, {})
     K1 = asm.K_mean
     parts = []
@@ -215,16 +143,20 @@ class _Problem:
         return modes_of(self.lin.assembly, self.lin.K(scales))
 
     def pair(self, modes: Modes) -> NDArray[np.int_]:
-        hz = np.asarray([m.frequency_hz for m in modes.modes])
+        """Index (into ``modes.modes``) of the mode paired with each target."""
+        expanded = modes.expanded()  # coincident twins count as separate modes
+        listed = [modes.modes[i] for i in expanded]
+        hz = np.asarray([m.frequency_hz for m in listed])
         mac = None
         if len(self.keys) >= 2:
             psi = [
                 np.asarray([t.shape[k] for k in self.keys]) if t.shape else None
                 for t in self.targets
             ]
-            mac = mac_matrix(psi, [self.rows @ m.shapes for m in modes.modes])
+            mac = mac_matrix(psi, [self.rows @ m.shapes for m in listed])
         types = [t.type for t in self.targets]
-        return pair_modes(self.f_target, types, hz, [m.type for m in modes.modes], mac)
+        idx = pair_modes(self.f_target, types, hz, [m.type for m in listed], mac)
+        return np.asarray([expanded[i] for i in idx], dtype=int)
 
     def residual_and_jac(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         s = np.exp(x)
@@ -294,6 +226,9 @@ class Calibration:
     status: str
     unidentified: tuple[str, ...] = ()
     starts: int = 1
+    group_bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    prior_weight: float = 0.0
+    regularised_singular_values: tuple[float, ...] = ()
 
     @property
     def mean_error_before(self) -> float:
@@ -309,11 +244,22 @@ class Calibration:
     def condition(self) -> float:
         """Condition number of the chosen parameters' normalised sensitivity matrix."""
         sv = self.singular_values
+        if len(sv) < len(self.scales):  # fewer targets than parameters: rank deficient
+            return math.inf
         return float(sv[0] / sv[-1]) if sv and sv[-1] > 0 else math.inf
+
+    @property
+    def regularised_condition(self) -> float | None:
+        """Condition number of [J; w·I] (log-scale sensitivities with the prior), or None."""
+        sv = self.regularised_singular_values
+        return float(sv[0] / sv[-1]) if sv and sv[-1] > 0 else None
+
+    def bounds_of(self, group: str) -> tuple[float, float]:
+        """Bounds of one fitted group."""
+        return self.group_bounds.get(group, self.bounds)
 
     def to_json_dict(self) -> dict[str, Any]:
         """The fit report."""
-        lo, hi = self.bounds
         return {
             "status": self.status,
             "pairing": self.pairing,
@@ -324,11 +270,15 @@ class Calibration:
             "parameters": {
                 g: {
                     "scale": s,
-                    "bounds": [lo, hi],
-                    "at_bound": bool(s <= lo * 1.001 or s >= hi / 1.001),
+                    "bounds": list(self.bounds_of(g)),
+                    "at_bound": bool(
+                        s <= self.bounds_of(g)[0] * 1.001 or s >= self.bounds_of(g)[1] / 1.001
+                    ),
                 }
                 for g, s in self.scales.items()
             },
+            "prior_weight": self.prior_weight,
+            "regularised_condition_number": self.regularised_condition,
             "values": self.values,
             "damping": {"rayleigh_alpha_beta": self.rayleigh, "values": self.damping_values},
             "singular_values": list(self.singular_values),
@@ -400,22 +350,44 @@ def _damping(
 
 
 def _multistart(
-    problem: _Problem, n: int, log_bounds: tuple[float, float], starts: int, seed: int
+    problem: _Problem,
+    log_bounds: tuple[FloatArray, FloatArray],
+    starts: int,
+    seed: int,
+    prior_weight: float = 0.0,
 ) -> Any:
     """Best ``least_squares`` solution from the nominal point and ``starts − 1`` random ones.
 
     Re-pairing makes the cost piecewise smooth with many local minima when the model is far
     from the targets; log-uniform random starts inside the bounds (seeded) explore them.
+    ``prior_weight`` w > 0 appends the Tikhonov residuals w·ln s_g (a pull toward the
+    tabulated values, Friswell & Mottershead 1995, §7.4), which makes a fit with more
+    parameters than targets well posed.
     """
+    lo, hi = log_bounds
+    n = lo.size
+    eye = prior_weight * np.eye(n)
+    cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+
+    def both(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        key = x.tobytes()
+        if key not in cache:  # least_squares asks for fun and jac at the same x
+            cache.clear()
+            r, J = problem.residual_and_jac(x)
+            if prior_weight > 0:
+                r, J = np.concatenate([r, prior_weight * x]), np.vstack([J, eye])
+            cache[key] = (r, J)
+        return cache[key]
+
     rng = np.random.default_rng(seed)
-    x0s = [np.zeros(n)] + [rng.uniform(*log_bounds, n) for _ in range(max(starts, 1) - 1)]
+    x0s = [np.zeros(n)] + [rng.uniform(lo, hi) for _ in range(max(starts, 1) - 1)]
     best = None
     for x0 in x0s:
         sol = least_squares(
-            lambda x: problem.residual_and_jac(x)[0],
+            lambda x: both(x)[0],
             x0,
-            jac=lambda x: problem.residual_and_jac(x)[1],
-            bounds=log_bounds,
+            jac=lambda x: both(x)[1],
+            bounds=(lo, hi),
             method="trf",
             xtol=1e-12,
             ftol=1e-12,
@@ -432,6 +404,8 @@ def calibrate(
     params: tuple[str, ...] | None = None,
     *,
     bounds: tuple[float, float] = DEFAULT_BOUNDS,
+    bound_patterns: tuple[tuple[str, tuple[float, float]], ...] = (),
+    prior_weight: float = 0.0,
     max_params: int = 4,
     starts: int = 1,
     seed: int = 0,
@@ -445,10 +419,16 @@ def calibrate(
     targets : tuple of TargetMode
         Measured modes (Hz, damping fraction, type, shape).
     params : tuple of str, optional
-        Groups of :data:`GROUPS` to fit; default: chosen by sensitivity among
-        :data:`CANDIDATES` (module docstring).
+        Groups of :data:`GROUPS` (or names of :data:`PARAMETER_SETS`) to fit; default:
+        chosen by sensitivity among :data:`CANDIDATES` (module docstring).
     bounds : (float, float)
-        Lower and upper bound of every scale.
+        Lower and upper bound of every scale without a matching pattern.
+    bound_patterns : tuple of (str, (float, float))
+        Per-group bounds: the first ``fnmatch`` pattern matching a group's name wins
+        (e.g. :data:`DEFENSIBLE_BOUNDS`).
+    prior_weight : float
+        Weight of the Tikhonov residuals w·ln s_g pulling every scale toward 1 (0: none;
+        > 0 allows more parameters than targets).
     max_params : int
         Most groups the automatic choice takes.
     starts : int
@@ -475,12 +455,17 @@ def calibrate(
     lo, hi = bounds
     if not (0 < lo < 1 < hi):
         raise ConfigError("bounds", f"need 0 < low < 1 < high, got {bounds}")
+    if not (math.isfinite(prior_weight) and prior_weight >= 0):
+        raise ConfigError("prior_weight", f"must be finite and ≥ 0, got {prior_weight}")
+    params = expand(params) if params is not None else None
     with small_blas():
-        if params is not None and len(targets) <= len(params):
+        if params is not None and len(targets) <= len(params) and prior_weight == 0:
             raise ConfigError(
-                "targets", f"{len(targets)} target modes for {len(params)} parameters: need more"
+                "targets",
+                f"{len(targets)} target modes for {len(params)} parameters: need more"
+                " (or a prior weight)",
             )
-        groups = tuple(params) if params is not None else _present(raw)
+        groups = tuple(params) if params is not None else present(raw)
         lin = linear_stiffness(raw, groups, drop_empty=params is None)
         keys, rows = _observe(lin.assembly, targets)
         problem = _Problem(lin, targets, keys, rows)
@@ -499,7 +484,12 @@ def calibrate(
             problem = _Problem(lin, targets, keys, rows)
         before = problem.modes(np.ones(len(groups)))
         idx_before = problem.pair(before)
-        sol = _multistart(problem, len(groups), (math.log(lo), math.log(hi)), starts, seed)
+        per_group = group_bounds(groups, bounds, bound_patterns)
+        log_bounds = (
+            np.log([per_group[g][0] for g in groups]),
+            np.log([per_group[g][1] for g in groups]),
+        )
+        sol = _multistart(problem, log_bounds, starts, seed, prior_weight)
         scales = np.exp(sol.x)
         after = problem.modes(scales)
         idx_after = problem.pair(after)
@@ -510,6 +500,10 @@ def calibrate(
         g for g, n in zip(groups, norms, strict=True) if n < 1e-6 * max(norms.max(), 1e-300)
     )
     sv = np.linalg.svd(J / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    reg_sv: tuple[float, ...] = ()
+    if prior_weight > 0:
+        aug = np.vstack([J, prior_weight * np.eye(len(groups))])
+        reg_sv = tuple(float(v) for v in np.linalg.svd(aug, compute_uv=False))
     ab, damping_values = _damping(targets)
     residuals = tuple(
         ModeResidual(
@@ -537,9 +531,7 @@ def calibrate(
         status=str(sol.message),
         unidentified=blind,
         starts=max(starts, 1),
+        group_bounds=per_group,
+        prior_weight=prior_weight,
+        regularised_singular_values=reg_sv,
     )
-
-
-def _present(raw: dict[str, Any]) -> tuple[str, ...]:
-    """Candidate groups with at least one key set in ``raw``."""
-    return tuple(g for g in CANDIDATES if any(_get(raw, p) is not None for p in GROUPS[g]))

@@ -28,6 +28,9 @@ from epicycle.models.solver.integrate import small_blas
 
 FloatArray = NDArray[np.float64]
 ROTATIONAL_SLOTS = ("u", "z")
+#: Multiplicity of an R or T mode of an equally spaced set (Lin & Parker 1999): a larger one is
+#: an accidental coincidence (the two sets' twins of the bench) and counts as several modes.
+NATURAL_MULTIPLICITY = {"R": 1, "T": 2}
 TRANSLATIONAL_SLOTS = ("x", "y", "rx", "ry")
 
 
@@ -68,6 +71,23 @@ class Modes:
             "rigid_body_modes": self.rigid_body_modes,
             "modes": [m.to_json_dict() for m in self.modes],
         }
+
+    def expanded(self) -> list[int]:
+        """Index of each mode, repeated when it holds coincident modes of its type.
+
+        A 2-fold R eigenspace (or a 4-fold T one) is two modes that happen to share a frequency
+        within the grouping tolerance — on the bench, the twins of the two nearly identical
+        sets — so pairing and counting see it twice (:data:`NATURAL_MULTIPLICITY`).
+        """
+        out: list[int] = []
+        for i, m in enumerate(self.modes):
+            natural = NATURAL_MULTIPLICITY.get(m.type, m.multiplicity)
+            out += [i] * max(1, m.multiplicity // natural)
+        return out
+
+    def typed_frequencies(self) -> list[tuple[float, str]]:
+        """(Hz, type) of every mode, coincident modes repeated (:meth:`expanded`)."""
+        return [(self.modes[i].frequency_hz, self.modes[i].type) for i in self.expanded()]
 
     def frequencies_hz(self, kind: str | None = None) -> list[float]:
         """Distinct frequencies (Hz), optionally of one type (``"R"``, ``"T"``, ``"P"``)."""

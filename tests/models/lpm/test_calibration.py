@@ -154,7 +154,7 @@ def test_toml_edit_keeps_comments_and_round_trips() -> None:
 
 
 def _bench_modes(path: Path) -> list[tuple[float, str]]:
-    return [(m.frequency_hz, m.type) for m in modal(load_config(path)).modes]
+    return modal(load_config(path)).typed_frequencies()  # coincident twins counted twice
 
 
 def test_published_config_against_table_2_7_is_pinned() -> None:
@@ -163,7 +163,7 @@ def test_published_config_against_table_2_7_is_pinned() -> None:
     # that a change to the model or the config shows up here.
     errors = type_matched_errors(_bench_modes(BENCH), STUDY_MODEL_MODES)
     assert len(errors) == 18
-    assert np.mean(errors) == pytest.approx(4.211, rel=1e-3)
+    assert np.mean(errors) == pytest.approx(3.681, rel=1e-3)
 
 
 @pytest.mark.xfail(strict=True, reason="no reading reproduces Table 2.7 (docs/lpm_reading.md)")
