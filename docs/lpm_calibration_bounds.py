@@ -8,7 +8,9 @@ Reproduces the section "Calibration within defensible bounds" of docs/lpm_readin
    Analysis*, Cor. 4.3.12): no scales inside the box give a k-th natural frequency below the
    k-th one at its soft corner (every scale at its lower bound). With an order-preserving
    pairing the j-th measured mode meets a model mode of index ≥ j, so its error is at least
-   max(0, f_j,soft/f_j,measured − 1) — whatever the types.
+   max(0, f_j,soft/f_j,measured − 1) — whatever the types; the same holds within the R and
+   within the T family (their subspaces are fixed by the cyclic symmetry), which gives the floor
+   with the study's types.
 2. ``fit``: the best fit found (``epicycle.models.lpm.calibration.calibrate`` with
    ``--params detailed``, 33 groups, a weak prior 1e-3 toward the tabulated values, random
    starts) for each bound width, with the study's types and with types ignored.
@@ -30,6 +32,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import NDArray
 
 from epicycle.config import read_toml
 from epicycle.models.lpm.calibration import Calibration, calibrate, linear_stiffness
@@ -43,6 +46,7 @@ TARGETS = ROOT / "configs" / "cantabria_b2b_hammer_modes.csv"
 #: (bearings, shafts and restraint ×1/W–×W, meshes ×1/Wm–×Wm)
 WIDTHS = ((2, 2), (5, 2), (10, 2), (10, 10), (100, 2), (100, 100), (1000, 1000))
 PRIOR = 1e-3
+FloatArray = NDArray[np.float64]
 
 
 def patterns(width: float, mesh_width: float) -> tuple[tuple[str, tuple[float, float]], ...]:
@@ -50,23 +54,45 @@ def patterns(width: float, mesh_width: float) -> tuple[tuple[str, tuple[float, f
     return (("*mesh", (1 / mesh_width, mesh_width)), ("*", (1 / width, width)))
 
 
+def _typed_floor(modes: list[tuple[float, str]], targets: tuple[TargetMode, ...]) -> FloatArray:
+    """Per-target floor when pairing within each type (the targets' order)."""
+    out = np.zeros(len(targets))
+    for kind in {t.type for t in targets}:
+        rows = [i for i, t in enumerate(targets) if t.type == kind]
+        order = sorted(rows, key=lambda i: targets[i].frequency_hz)
+        model = np.sort([f for f, k in modes if k == kind])[: len(order)]
+        for i, f in zip(order, model, strict=False):
+            out[i] = max(0.0, f / targets[i].frequency_hz - 1)
+    return out
+
+
 def floor(raw: dict[str, Any], targets: tuple[TargetMode, ...]) -> None:
-    """Print the rigorous lower bound of the mean error for every width (module docstring)."""
+    """Print the rigorous lower bounds of the mean error for every width (module docstring).
+
+    Untyped: all eigenvalues with multiplicity. Typed: the R and T families are the
+    eigenvalues of (K, M) on the axisymmetric and first-harmonic subspaces, which the cyclic
+    symmetry fixes whatever the scales (Lin & Parker 1999), so the same monotonicity holds
+    within each family and the j-th R target meets an R mode at or above the corner's j-th.
+    """
     groups = expand(("detailed",))
     lin = linear_stiffness(raw, groups)
     measured = np.sort([t.frequency_hz for t in targets])
-    print("width  mesh  eigenvalues<=819Hz  lowest_Hz  floor_mean_%  per-mode floor %")
+    print("width  mesh  eig<=819Hz  R<=819Hz  lowest_Hz  floor_untyped_%  floor_typed_%")
     for w, wm in WIDTHS:
         lo = np.asarray([1 / wm if g.endswith("mesh") else 1 / w for g in groups])
         lam = scipy.linalg.eigh(lin.K(lo), lin.assembly.M, eigvals_only=True)
         f = np.sqrt(np.clip(lam, 0, None)) / (2 * math.pi)
         f = f[f > 1.0]  # the bench's one rigid-body mode: the loop turning as a whole
         lb = np.maximum(0.0, f[: measured.size] / measured - 1)
-        per = " ".join(f"{100 * v:.0f}" for v in lb)
+        typed = modes_of(lin.assembly, lin.K(lo)).typed_frequencies()
+        n_r = sum(1 for x, k in typed if k == "R" and x <= 819)
+        tf = _typed_floor(typed, targets)
         print(
-            f"×{w:<5g}×{wm:<4g} {int(np.sum(f <= 819)):>8d} {f[0]:>14.0f} {100 * lb.mean():>10.1f}"
-            f"   {per}"
+            f"×{w:<5g}×{wm:<4g} {int(np.sum(f <= 819)):>8d} {n_r:>9d} {f[0]:>10.0f}"
+            f" {100 * lb.mean():>14.1f} {100 * tf.mean():>14.1f}"
         )
+        print("      per mode untyped:", " ".join(f"{100 * v:.0f}" for v in lb))
+        print("      per mode typed:  ", " ".join(f"{100 * v:.0f}" for v in tf))
 
 
 def fit(

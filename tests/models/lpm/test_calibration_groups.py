@@ -25,7 +25,7 @@ from epicycle.models.lpm.calibration_groups import (
     set_value,
 )
 from epicycle.models.lpm.modal import modal, modes_of
-from epicycle.models.lpm.modal_targets import TargetMode
+from epicycle.models.lpm.modal_targets import TargetMode, read_targets
 from epicycle.models.lpm.params import model_params
 from tests.models.lpm.test_calibration import BENCH, HAMMER, _single_set_raw
 
@@ -201,3 +201,33 @@ def test_independent_numpy_model_agrees_with_the_assembly(reading: str, single: 
     f_ours = check.ours(raw, reading, single)
     assert f_here.size == (35 if single else 71)
     np.testing.assert_allclose(f_ours, f_here, rtol=1e-8)
+
+
+def test_defensible_bounds_cannot_reach_2_percent_on_table_3_1() -> None:
+    # docs/lpm_reading.md, "Calibration within defensible bounds": at the soft corner of the
+    # box (bearings, shafts, restraint ×0.1, meshes ×0.5) every eigenvalue is at its minimum
+    # (test above), so with an order-preserving pairing the j-th measured mode is matched by a
+    # mode at or above the corner's j-th frequency: a floor of the mean error for any scales.
+    raw = _bench_raw()
+    groups = expand(("detailed",))
+    lin = linear_stiffness(raw, groups)
+    soft = np.asarray([0.5 if g.endswith("mesh") else 0.1 for g in groups])
+    lam = scipy.linalg.eigh(lin.K(soft), lin.assembly.M, eigvals_only=True)
+    f = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
+    f = f[f > 1.0]  # the loop's rigid-body rotation
+    measured = np.sort([t.frequency_hz for t in read_targets(HAMMER)])
+    floor = np.maximum(0.0, f[: measured.size] / measured - 1)
+    assert f[0] == pytest.approx(168.0, abs=1.0)  # the test ring on its restraint ×0.1
+    assert floor.mean() == pytest.approx(0.144, abs=0.002)
+    assert floor.mean() > 0.02
+    # with the study's types: the R family is fixed by the cyclic symmetry, so the same bound
+    # holds within it; the corner has 10 R modes below 819 Hz where Table 3.1 has 16
+    targets = read_targets(HAMMER)
+    corner = modes_of(lin.assembly, lin.K(soft)).typed_frequencies()
+    typed = []
+    for kind in ("R", "T"):
+        t = np.sort([x.frequency_hz for x in targets if x.type == kind])
+        m = np.sort([hz for hz, k in corner if k == kind])[: t.size]
+        typed += list(np.maximum(0.0, m / t - 1))
+    assert sum(1 for hz, k in corner if k == "R" and hz <= 819) == 10
+    assert np.mean(typed) == pytest.approx(0.973, abs=0.002)
