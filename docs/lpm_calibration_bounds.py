@@ -178,6 +178,9 @@ def main() -> None:
         "part", choices=("floor", "fit", "modes", "arm", "all"), default="all", nargs="?"
     )
     ap.add_argument("--starts", type=int, default=20)
+    ap.add_argument(
+        "--widths", default=None, help="W/Wm,... (default: all of WIDTHS), e.g. 100/2,1000/1000"
+    )
     args = ap.parse_args()
     raw = read_toml(CONFIG, "config")
     targets = read_targets(TARGETS)
@@ -185,25 +188,41 @@ def main() -> None:
         floor(raw, targets)
     if args.part in ("fit", "all"):
         print("\nbest fits (detailed groups, prior 1e-3)")
-        for w, wm in WIDTHS:
+        widths = WIDTHS
+        if args.widths:
+            widths = tuple(
+                tuple(float(v) for v in item.split("/")) for item in args.widths.split(",")
+            )  # type: ignore[assignment]
+        for w, wm in widths:
             for label, tg in (("typed", targets), ("untyped", untyped(targets))):
                 c = fit(raw, tg, w, wm, args.starts)
                 print(f"×{w:<5g} meshes ×{wm:<5g} {label:<8} {_summary(c)}", flush=True)
     if args.part in ("modes", "all"):
         per_mode(raw, targets, args.starts)
     if args.part in ("arm", "all"):
-        print("\ntest ring + load-arm inertia, defensible bounds")
-        for arm in (0.0, 10.0, 20.0, 35.0, 50.0):
+        print("\ntest ring + load-arm inertia J (kg·m²), defensible bounds")
+        groups = expand(("detailed",))
+        for arm in (0.0, 10.0, 20.0, 34.0, 50.0):
             r = with_arm(raw, arm)
-            lin = linear_stiffness(r, ())
+            lin = linear_stiffness(r, groups)
+            soft = np.asarray([0.5 if g.endswith("mesh") else 0.1 for g in groups])
+            lam = scipy.linalg.eigh(lin.K(soft), lin.assembly.M, eigvals_only=True)
+            f = np.sqrt(np.clip(lam, 0, None)) / (2 * math.pi)
+            f = f[f > 1.0]
+            measured = np.sort([t.frequency_hz for t in targets])
+            lb = np.maximum(0.0, f[: measured.size] / measured - 1)
+            tf = _typed_floor(modes_of(lin.assembly, lin.K(soft)).typed_frequencies(), targets)
             first = modes_of(lin.assembly).modes[0].frequency_hz
-            typed = fit(r, targets, 10, 2, args.starts)
-            free = fit(r, untyped(targets), 10, 2, args.starts)
-            print(
-                f"arm {arm:5.1f} kg·m²: lowest mode (nominal) {first:6.1f} Hz | typed {_summary(typed)}"
-                f" | untyped {_summary(free)}",
-                flush=True,
+            line = (
+                f"J {arm:5.1f}: lowest mode (tabulated stiffness) {first:6.1f} Hz;"
+                f" floor untyped {100 * lb.mean():.1f} %, typed {100 * tf.mean():.1f} %"
             )
+            if arm in (0.0, 34.0):
+                line += f"\n   best typed {_summary(fit(r, targets, 10, 2, args.starts))}"
+                line += (
+                    f"\n   best untyped {_summary(fit(r, untyped(targets), 10, 2, args.starts))}"
+                )
+            print(line, flush=True)
 
 
 if __name__ == "__main__":

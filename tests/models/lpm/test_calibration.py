@@ -178,7 +178,9 @@ def test_calibrated_config_against_table_3_1() -> None:
 
 
 @pytest.mark.xfail(
-    strict=True, reason="best typed fit is 4.3 % (configs/cantabria_b2b_calibrated.toml)"
+    strict=True,
+    reason="best typed fit is 4.3 % with scales down to ×0.001; within bearings ×0.1–×10 and"
+    " meshes ×0.5–×2 the floor is 97 % (docs/lpm_reading.md, test_calibration_groups.py)",
 )
 def test_calibrated_config_meets_2_percent() -> None:
     assert np.mean(type_matched_errors(_bench_modes(CALIBRATED), BENCH_MEASURED_MODES)) <= 0.02
