@@ -27,6 +27,7 @@ from epicycle.models.lpm.calibration_groups import (
 from epicycle.models.lpm.modal import modal, modes_of
 from epicycle.models.lpm.modal_targets import TargetMode, read_targets
 from epicycle.models.lpm.params import model_params
+from epicycle.models.lpm.study_modes import BENCH_MEASURED_MODES, type_matched_errors
 from tests.models.lpm.test_calibration import BENCH, HAMMER, _single_set_raw
 
 DOCS = Path(__file__).resolve().parents[3] / "docs"
@@ -231,3 +232,22 @@ def test_defensible_bounds_cannot_reach_2_percent_on_table_3_1() -> None:
         typed += list(np.maximum(0.0, m / t - 1))
     assert sum(1 for hz, k in corner if k == "R" and hz <= 819) == 10
     assert np.mean(typed) == pytest.approx(0.973, abs=0.002)
+
+
+def test_detailed_fit_reads_back_at_its_reported_error(tmp_path: Path) -> None:
+    # the written TOML (6 significant digits) must score what the fit reported: with twins
+    # merged by the grouping tolerance a 97 % fit once read back at 146 %
+    out = tmp_path / "d.toml"
+    argv = ["calibrate", "--config", str(BENCH), "--targets", str(HAMMER), "--out", str(out)]
+    argv += ["--params", "detailed", "--defensible-bounds", "--prior-weight", "1e-3"]
+    assert main(argv) == 0
+    report = json.loads(out.with_suffix(".report.json").read_text())
+    assert len(report["parameters"]) == 33
+    assert report["regularised_condition_number"] is not None
+    cfg = load_config(out)
+    assert cfg.lpm is not None
+    assert cfg.lpm.bench is not None
+    assert cfg.lpm.bench.test.ring is not None  # per-set values written as overrides
+    errors = type_matched_errors(modal(cfg).typed_frequencies(), BENCH_MEASURED_MODES)
+    assert np.mean(errors) == pytest.approx(report["mean_frequency_error_after"], rel=1e-3)
+    assert report["mean_frequency_error_after"] >= 0.973 - 1e-3  # not below the proven floor
