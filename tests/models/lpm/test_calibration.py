@@ -154,7 +154,7 @@ def test_toml_edit_keeps_comments_and_round_trips() -> None:
 
 
 def _bench_modes(path: Path) -> list[tuple[float, str]]:
-    return [(m.frequency_hz, m.type) for m in modal(load_config(path)).modes]
+    return modal(load_config(path)).typed_frequencies()  # coincident twins counted twice
 
 
 def test_published_config_against_table_2_7_is_pinned() -> None:
@@ -163,7 +163,7 @@ def test_published_config_against_table_2_7_is_pinned() -> None:
     # that a change to the model or the config shows up here.
     errors = type_matched_errors(_bench_modes(BENCH), STUDY_MODEL_MODES)
     assert len(errors) == 18
-    assert np.mean(errors) == pytest.approx(4.211, rel=1e-3)
+    assert np.mean(errors) == pytest.approx(3.681, rel=1e-3)
 
 
 @pytest.mark.xfail(strict=True, reason="no reading reproduces Table 2.7 (docs/lpm_reading.md)")
@@ -178,7 +178,9 @@ def test_calibrated_config_against_table_3_1() -> None:
 
 
 @pytest.mark.xfail(
-    strict=True, reason="best typed fit is 4.3 % (configs/cantabria_b2b_calibrated.toml)"
+    strict=True,
+    reason="best typed fit is 4.3 % with scales down to ×0.001; within bearings ×0.1–×10 and"
+    " meshes ×0.5–×2 the floor is 97 % (docs/lpm_reading.md, test_calibration_groups.py)",
 )
 def test_calibrated_config_meets_2_percent() -> None:
     assert np.mean(type_matched_errors(_bench_modes(CALIBRATED), BENCH_MEASURED_MODES)) <= 0.02
