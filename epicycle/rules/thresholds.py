@@ -420,10 +420,19 @@ def _gpd_params(tm: TailModel) -> tuple[float, float, float, float]:
 
 def _gpd_quantile(tm: TailModel, pfa: float) -> float:
     u, xi, sigma, zeta = _gpd_params(tm)
-    r = pfa / zeta
-    if abs(xi) < 1e-9:
-        return float(u - sigma * math.log(r))
-    return float(u + sigma / xi * (r ** (-xi) - 1.0))
+    return float(_gpd_isf(u, np.asarray(xi), np.asarray(sigma), pfa / zeta))
+
+
+def _gpd_isf(
+    u: float, xi: NDArray[np.float64], sigma: NDArray[np.float64], r: float
+) -> NDArray[np.float64]:
+    """Value exceeded with probability ``r`` within the tail above ``u`` of GPD(ξ, σ), for
+    arrays of (ξ, σ) pairs (Coles 2001 eq. 4.13); the exponential limit where ξ ≈ 0.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(
+            np.abs(xi) < 1e-9, u - sigma * math.log(r), u + sigma / xi * (r ** (-xi) - 1.0)
+        )
 
 
 def _gpd_sf(tm: TailModel, v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -515,11 +524,7 @@ def _gpd_bootstrap_interval(
     # all resamples in one draw: the same integers, row by row, as n_boot draws of exc.size
     resamples = np.random.default_rng(seed).choice(exc, (n_boot, exc.size))
     xi, sigma = _gpd_fit_rows(resamples)
-    r = pfa / zeta
-    with np.errstate(divide="ignore", invalid="ignore"):
-        qs = np.where(
-            np.abs(xi) < 1e-9, u - sigma * math.log(r), u + sigma / xi * (r ** (-xi) - 1.0)
-        )
+    qs = _gpd_isf(u, xi, sigma, pfa / zeta)
     lo, hi = np.quantile(qs, [(1 - level) / 2, (1 + level) / 2])
     return float(lo), float(hi)
 
