@@ -28,7 +28,7 @@ from epicycle.core import Recording
 from epicycle.errors import EpicycleError, SignalError
 from epicycle.kinematics import GearTrain, dominant_lines, ring_sensor_lines
 from epicycle.pipeline.spectra import OrderMap
-from epicycle.pipeline.trace import IndicatorTrace
+from epicycle.pipeline.trace import IndicatorTrace, JudgedAverages
 
 if TYPE_CHECKING:
     from epicycle.apps.orders import OrdersResult
@@ -265,11 +265,18 @@ def judged_averages(trace: IndicatorTrace, train: GearTrain) -> list[report.Aver
     The arrays are the ones the indicator row was computed from, the planet passes marked at
     the sensor angle the planets were separated at.
     """
+    win = trace.longest_window()
+    return [] if win is None else average_traces(win, train)
+
+
+def average_traces(win: JudgedAverages, train: GearTrain) -> list[report.AverageTrace]:
+    """Carrier TSA, planet and sun averages of one judged window, as drawn.
+
+    The planet passes are marked on the carrier TSA at the sensor angle the planets were
+    separated at (McFadden 1991).
+    """
     from epicycle.pipeline.tsa import averages as tsa
 
-    win = trace.longest_window()
-    if win is None:
-        return []
     passes = tuple(float(p) for p in tsa.pass_angles_rev(train.stage, win.sensor_angle_deg))
     car = win.carrier
     out = [report.AverageTrace("carrier TSA", car.samples, car.teeth, passes)]

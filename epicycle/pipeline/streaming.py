@@ -18,8 +18,11 @@ Design (ObsPy/scipy ``ShortTimeFFT`` habit: process in parts, stitch determinist
    segments exactly as in one long record.
 2. **Windows of whole carrier revolutions.** Angle samples accumulate; every ``hop_revs``
    revolutions a window of ``window_revs`` revolutions is handed to
-   :func:`epicycle.pipeline.indicators.window_row` — the one-window form of the very
-   function the batch table uses (:func:`~epicycle.pipeline.indicators.window_rows`).
+   :func:`epicycle.pipeline.indicator_table.window_rows` — the very function the batch table
+   uses. The averages each row was computed from are kept beside the rows of the last
+   :meth:`IndicatorStream.push` or :meth:`IndicatorStream.flush`
+   (:attr:`IndicatorStream.window_averages`), so a viewer shows what was judged without
+   computing them again.
 
 Because segmentation depends only on absolute time and data, the rows do not depend on the
 block sizes (tested with prime sizes), and the batch mode is this processor over one block.
@@ -51,9 +54,10 @@ from epicycle.pipeline.indicator_table import (
     PlanetaryContext,
     default_report_shaft,
     primary_channel,
-    window_row,
+    window_rows,
     window_span_s,
 )
+from epicycle.pipeline.trace import JudgedAverages
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -247,11 +251,15 @@ class IndicatorStream:
         self.channel = channel
         self.state = state if state is not None else StreamState()
         self._ctx: PlanetaryContext | None = None
+        #: The carrier, planet and sun averages of the rows the last ``push``/``flush``
+        #: returned, one per row in the same order (not part of the state: a consumer's).
+        self.window_averages: list[JudgedAverages] = []
 
     # ------------------------------------------------------------------ public
 
     def push(self, block: Recording) -> list[dict[str, float | str]]:
         """Add one block; return the rows of the windows it completed (oldest first)."""
+        self.window_averages = []
         self._append(block)
         rows: list[dict[str, float | str]] = []
         while self._segment_ready():
@@ -262,6 +270,7 @@ class IndicatorStream:
 
     def flush(self) -> list[dict[str, float | str]]:
         """End of stream: track what is left and return the last complete windows."""
+        self.window_averages = []
         rows: list[dict[str, float | str]] = []
         while self._has_unprocessed():
             self._track_segment(final=not self._segment_ready())
@@ -452,15 +461,16 @@ class IndicatorStream:
         t0, t1 = window_span_s(win)
         torque = next((b for b in st.buffers.values() if b.quantity == "torque"), None)
         quality = min((q for lo, hi, q in st.qualities if hi > t0 and lo < t1), default=0.0)
-        return window_row(
-            win,
+        return window_rows(
+            [win],
             ctx,
             st.indicator,
-            raw=st.buffers[ctx.channel].channel(t0, t1).samples,
+            raws=[st.buffers[ctx.channel].channel(t0, t1).samples],
             torque=None if torque is None else torque.channel(t0, t1),
-            speed_quality=quality,
+            speed_qualities=[quality],
             report_shaft=default_report_shaft(self.cfg),
-        )
+            sink=self.window_averages,
+        )[0]
 
 
 class GenericStream:

@@ -438,14 +438,10 @@ class _Daemon:
         return True
 
     def _offer(self, step: Step, block: Any) -> None:
-        events = [event_dict(e) for e in step.events]
+        items = consumer_items(step, block)
         for c in self.consumers:
-            if block is not None:
-                c.offer(("block", block))
-            for row in step.rows:
-                c.offer(("window", row, events))
-            if events and not step.rows:  # system events of a block that closed no window
-                c.offer(("events", events))
+            for item in items:
+                c.offer(item)
 
     def _after_block(self) -> None:
         m, s = self.metrics, self.summary
@@ -660,6 +656,21 @@ def event_dict(e: Event) -> dict[str, Any]:
         "threshold": e.threshold,
         "window": e.window,
     }
+
+
+def consumer_items(step: Step, block: Any | None) -> list[tuple[Any, ...]]:
+    """What the consumers receive of a processing step: the block, then each window (its row,
+    the step's events and the averages the row was computed from, ``None`` if unknown), or
+    the events alone when the step closed no window.
+    """
+    events = [event_dict(e) for e in step.events]
+    items: list[tuple[Any, ...]] = [] if block is None else [("block", block)]
+    aligned = len(step.averages) == len(step.rows)
+    for i, row in enumerate(step.rows):
+        items.append(("window", row, events, step.averages[i] if aligned else None))
+    if events and not step.rows:  # system events of a block that closed no window
+        items.append(("events", events))
+    return items
 
 
 def sid_tag(sid: str) -> str:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,6 +35,7 @@ from epicycle.core import Recording
 from epicycle.errors import EpicycleError
 from epicycle.pipeline.indicator_table import primary_channel
 from epicycle.pipeline.streaming import IndicatorStream, StreamSettings
+from epicycle.pipeline.trace import JudgedAverages
 from epicycle.rules.stream_judge import StreamJudge, Transition
 
 log = logging.getLogger(__name__)
@@ -45,6 +47,8 @@ class Step:
 
     events: list[Event] = field(default_factory=list)
     rows: list[dict[str, Any]] = field(default_factory=list)
+    #: The averages each row was computed from (same order; none after a rejected block).
+    averages: list[JudgedAverages] = field(default_factory=list)
     checkpoint: Checkpoint | None = None
     acks_applied: list[int] = field(default_factory=list)
     requests_applied: list[int] = field(default_factory=list)
@@ -250,7 +254,7 @@ class Processor:
             )
             self.stream = IndicatorStream(self.cfg, self.settings.window)
             rows = []
-        self._judge_rows(rows, step)
+        self._judge_rows(rows, step, self.stream.window_averages)
         if step.events or step.rows:
             step.checkpoint = self.checkpoint()
         return step
@@ -282,11 +286,15 @@ class Processor:
         except EpicycleError as err:
             log.warning("final windows rejected: %s", err)
             rows = []
-        self._judge_rows(rows, step)
+        self._judge_rows(rows, step, self.stream.window_averages)
         step.checkpoint = self.checkpoint()
         return step
 
-    def _judge_rows(self, rows: list[dict[str, Any]], step: Step) -> None:
+    def _judge_rows(
+        self, rows: list[dict[str, Any]], step: Step, averages: Sequence[JudgedAverages] = ()
+    ) -> None:
+        if len(averages) == len(rows):  # handed on with the rows (a viewer draws them)
+            step.averages.extend(averages)
         for row in rows:
             t0, t1 = float(row.get("t_start_s", math.nan)), float(row.get("t_end_s", math.nan))
             bad = self.sensors.bad_between(t0, t1)

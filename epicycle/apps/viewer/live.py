@@ -3,18 +3,20 @@
 :class:`LiveView` is the viewer side of ``epicycle view URI`` and ``epicycle monitor --view``.
 It is fed through the daemon's drop-counting consumer interface
 (:class:`~epicycle.apps.monitor.hooks.DropQueue` items ``("block", Recording)``,
-``("window", row, events)``, ``("events", events)`` and, first, ``("levels", baseline,
-rules)``) by :class:`LiveConsumer`, its own thread, so processing never waits on it. Its
+``("window", row, events, averages)``, ``("events", events)`` and, first, ``("levels",
+baseline, rules)``) by :class:`LiveConsumer`, its own thread, so processing never waits on it. Its
 thread competes with processing for the GIL, so its Python work per block is a few appends:
 it keeps references to the last :data:`SNAPSHOT_S` seconds of the channels the snapshot
 needs and to the blocks whose min/max waveform rows are reduced together
 (:data:`WAVEFORM_BATCH` at a time, one reshape per channel), and gathers judged windows; both
 are sent as one multi-row column per entity at most once per :data:`LIGHT_PERIOD_S`. The
 heavy work — speed, order tracking and order-map frames of the latest snapshot, spectrogram
-rows, synchronous averages — runs at most once per map period (≤ 1 Hz live) and at most
-:data:`DUTY` of the time (the period stretches when a snapshot takes longer), so the view
-costs processing a bounded share of one core. A saved stream ticks on the stream's clock
-instead, and its size budget doubles the period each time half of what is left is spent.
+rows — runs at most once per map period (≤ 1 Hz live) and at most :data:`DUTY` of the time
+(the period stretches when a snapshot takes longer), so the view costs processing a bounded
+share of one core. The carrier, planet and sun averages are not computed here: each window
+brings the ones the daemon judged it with, and the latest are drawn at the next map update.
+A saved stream ticks on the stream's clock instead, and its size budget doubles the period
+each time half of what is left is spent.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 
 from epicycle.apps import plot_convention as pc
 from epicycle.apps.orders import default_max_order, samples_per_rev_for, vibration_channel
-from epicycle.apps.report_figures import judged_averages
+from epicycle.apps.report_figures import average_traces
 from epicycle.apps.viewer import content
 from epicycle.apps.viewer import images as im
 from epicycle.apps.viewer.updates import (
@@ -50,11 +52,10 @@ from epicycle.config import GearboxConfig
 from epicycle.core import Channel, Recording, SpeedProfile
 from epicycle.errors import EpicycleError, SignalError
 from epicycle.kinematics import GearTrain
-from epicycle.pipeline.indicator_table import indicators
 from epicycle.pipeline.resample import order_track
 from epicycle.pipeline.spectra import order_map, stft_map
 from epicycle.pipeline.speed.tacho import speed_profile
-from epicycle.pipeline.trace import IndicatorTrace
+from epicycle.pipeline.trace import JudgedAverages
 
 log = logging.getLogger(__name__)
 
@@ -91,6 +92,7 @@ class LiveCounts:
     events: int = 0
     ticks: int = 0
     map_updates: int = 0
+    averages: int = 0
     failed_ticks: int = 0
     busy_s: float = 0.0
     image_bytes: int = 0
@@ -232,6 +234,7 @@ class LiveView:
         self._states: dict[str, str] = {}
         self._marks: tuple[np.ndarray, tuple[str, ...]] = (np.zeros(0), ())
         self._judge: tuple[Any, Any] | None = None
+        self._averages: tuple[JudgedAverages, Stamp] | None = None
 
     def use_levels(self, baseline: Any | None, rules: Any) -> None:
         """Draw every judged series with its alert and alarm levels (as the file view does).
@@ -266,14 +269,22 @@ class LiveView:
         if self._raw_blocks >= WAVEFORM_BATCH:
             self._reduce_waveforms()
 
-    def window(self, row: dict[str, Any], events: list[dict[str, Any]]) -> None:
+    def window(
+        self,
+        row: dict[str, Any],
+        events: list[dict[str, Any]],
+        averages: JudgedAverages | None = None,
+    ) -> None:
         """One judged window: its new events and the states they change now, its indicators
-        with the next light updates (one row per window and trend).
+        with the next light updates (one row per window and trend), and the averages the
+        daemon computed its row from with the next map update (the latest window's only).
         """
         self.counts.windows += 1
         t = float(row.get("t_end_s", self._t_end))
         stamp = self._stamp(t, int(row.get("window", self.counts.windows - 1)))
         self._windows.append((row, stamp))
+        if averages is not None:
+            self._averages = (averages, stamp)
         for ev in events:
             self.event(ev, stamp)
 
@@ -372,6 +383,7 @@ class LiveView:
             except EpicycleError as err:  # too little data, a speed dropout: try next tick
                 self.counts.failed_ticks += 1
                 log.debug("live view: snapshot not analysed: %s", err)
+            self._put_averages()
             self._flush_light()
             busy = time.perf_counter() - wall0
             self.counts.busy_s += busy
@@ -438,7 +450,6 @@ class LiveView:
         self._spectrogram(snap[self._vib])
         stamp = self._stamp(prof.t_end_s)
         self._put_maps(stamp, omap.amplitude[-1, :n])
-        self._averages(snap, prof, stamp)
 
     def _start_axes(self, orders: np.ndarray, shaft: str, top: float, rpm: float) -> None:
         """Fixed order columns, rpm bins of 1 % of the first speed, static marks and ticks."""
@@ -553,21 +564,17 @@ class LiveView:
         while budget and self.counts.image_bytes > budget * (1.0 - 0.5 ** (self._halvings + 1)):
             self._halvings += 1
 
-    def _averages(self, snap: Recording, prof: SpeedProfile, stamp: Stamp) -> None:
-        if self.train is None or self._vib is None:
+    def _put_averages(self) -> None:
+        """The averages of the latest judged window, once, at its own stamp (the daemon's:
+        what its indicator row was computed from).
+        """
+        if self._averages is None or self.train is None:
             return
-        trace = IndicatorTrace()
-        try:
-            # one window of the snapshot's whole carrier revolutions, through the pipeline:
-            # the averages are those an indicator row of it is computed from
-            indicators(snap, self.cfg, speed=prof, channel=self._vib, trace=trace)
-            traces = judged_averages(trace, self.train)
-        except EpicycleError as err:
-            log.debug("live view: no averages of this snapshot: %s", err)
-            return
-        for avg in traces:
+        (win, stamp), self._averages = self._averages, None
+        for avg in average_traces(win, self.train):
             for u in content.average_updates(avg, stamp):
                 self.out.put(u)
+        self.counts.averages += 1
 
     def _reduce_waveforms(self) -> None:
         """Min/max rows of the blocks kept since the last reduction: one concatenation and
@@ -695,7 +702,8 @@ class LiveConsumer(threading.Thread):
                 if item[0] == "block":
                     view.block(item[1])
                 elif item[0] == "window":
-                    view.window(item[1], list(item[2]) if len(item) > 2 else [])
+                    events = list(item[2]) if len(item) > 2 else []
+                    view.window(item[1], events, item[3] if len(item) > 3 else None)
                 elif item[0] == "events":
                     for ev in item[1]:
                         view.event(ev)

@@ -64,15 +64,10 @@ class LiveSession:
         """A processing step as the daemon offers it: the block, each window with the step's
         events, or the events alone when no window closed.
         """
-        if block is not None:
-            self.offer(("block", block))
-        from epicycle.apps.monitor.daemon import event_dict
+        from epicycle.apps.monitor.daemon import consumer_items
 
-        events = [event_dict(e) for e in step.events]
-        for row in step.rows:
-            self.offer(("window", row, events))
-        if events and not step.rows:
-            self.offer(("events", events))
+        for item in consumer_items(step, block):
+            self.offer(item)
 
     def close(self, timeout_s: float | None = CLOSE_TIMEOUT_S) -> bool:
         """Stop the consumer (it draws the last snapshot), then the sink; True if delivered."""
@@ -89,7 +84,8 @@ class LiveSession:
         out = self.sink.queue.drops
         return (
             f"{c.blocks} blocks, {c.windows} windows, {c.events} events, "
-            f"{c.map_updates} map updates ({c.ticks} snapshots, {c.busy_s:.1f} s of analysis); "
+            f"{c.map_updates} map updates, {c.averages} averages ({c.ticks} snapshots, "
+            f"{c.busy_s:.1f} s of analysis); "
             f"dropped {self.queue.dropped} consumer items, {out.heavy} superseded images, "
             f"{out.light} light updates"
         )
