@@ -323,6 +323,10 @@ class StftMap:
     amplitude: FloatArray  # time × frequency
 
 
+#: Frames transformed by one FFT call in :func:`stft_map` (bounds its working memory).
+STFT_FRAMES_PER_FFT = 512
+
+
 def stft_map(
     samples: ArrayLike,
     fs_hz: float,
@@ -335,7 +339,10 @@ def stft_map(
     """Short-time Fourier transform magnitude with peak-amplitude scaling.
 
     Defaults are the study's run-up analysis (docs/spec.md §5: Hamming, 1000 samples, 50 % overlap);
-    computed with ``scipy.signal.ShortTimeFFT`` (frames fully inside the record only).
+    the frames of ``scipy.signal.ShortTimeFFT`` (centred on multiples of the hop, those fully
+    inside the record only; Allen & Rabiner 1977), transformed together: one FFT over the
+    frames as rows of a strided view, :data:`STFT_FRAMES_PER_FFT` at a time (the magnitudes
+    equal ``ShortTimeFFT.stft``'s to rounding; tested).
 
     Parameters
     ----------
@@ -353,18 +360,26 @@ def stft_map(
         Time of the first sample, s.
     """
     x = np.asarray(samples, dtype=np.float64)
-    if window_samples < 4 or x.size < window_samples:
-        raise SignalError(f"stft_map: need at least {window_samples} samples, got {x.size}")
-    w = window_values(window, window_samples)
-    hop = max(1, round(window_samples * (1.0 - overlap)))
-    stft = sps.ShortTimeFFT(w / w.sum(), hop, fs_hz, scale_to=None)
-    first = stft.lower_border_end[1]
-    last = stft.upper_border_begin(x.size)[1]
-    coeffs = stft.stft(x, p0=first, p1=last)
-    amp = 2.0 * np.abs(coeffs).T
+    n = window_samples
+    if n < 4 or x.size < n:
+        raise SignalError(f"stft_map: need at least {n} samples, got {x.size}")
+    w = window_values(window, n)
+    w /= w.sum()
+    hop = max(1, round(n * (1.0 - overlap)))
+    # frame p is centred on sample p·hop (ShortTimeFFT's slices): the first and last p whose
+    # frame lies inside the record
+    mid = n // 2
+    first = -(-mid // hop)
+    last = (x.size - n + mid) // hop + 1
+    index = np.arange(first, last)
+    frames = np.lib.stride_tricks.sliding_window_view(x, n)
+    amp = np.empty((index.size, n // 2 + 1))
+    for a in range(0, index.size, STFT_FRAMES_PER_FFT):
+        p = index[a : a + STFT_FRAMES_PER_FFT]
+        amp[a : a + p.size] = np.abs(np.fft.rfft(frames[p * hop - mid] * w, axis=1))
+    amp *= 2.0
     amp[:, 0] /= 2.0
-    times = t0_s + stft.t(x.size, p0=first, p1=last)
-    return StftMap(stft.f, times, amp)
+    return StftMap(np.fft.rfftfreq(n, 1.0 / fs_hz), t0_s + index * (hop / fs_hz), amp)
 
 
 @dataclass(frozen=True)

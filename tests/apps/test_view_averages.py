@@ -102,7 +102,8 @@ def test_the_view_draws_the_daemons_window_averages_unchanged(
     assert {len(v) for v in drawn.values()} == {n}
     assert len([b for b in bars if b.path == "/tsa/carrier/passes"]) == n
     shown = [b.stamp.window for b in drawn["carrier"]]
-    assert shown == sorted(set(shown)) and shown[-1] == 6  # the last window at the end
+    assert shown == sorted(set(shown))
+    assert shown[-1] == 6  # the last window's, drawn at the end
     for i, window in enumerate(shown):
         assert window is not None
         avg = by_window[window]

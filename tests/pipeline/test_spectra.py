@@ -89,3 +89,30 @@ def test_stft_map_peak_scaling() -> None:
     assert m.amplitude.shape[0] == 19
     assert m.amplitude.max() == pytest.approx(0.3, rel=1e-6)
     assert m.frequencies_hz[int(np.argmax(m.amplitude[3]))] == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize(
+    ("size", "window_samples", "overlap"),
+    [(1000, 1000, 0.5), (1001, 1000, 0.5), (4097, 1024, 0.5), (30_000, 333, 0.25),
+     (320_000, 512, 0.5)],  # the last: more frames than one FFT call takes
+)  # fmt: skip
+def test_stft_map_equals_scipys_short_time_fft(
+    size: int, window_samples: int, overlap: float
+) -> None:
+    from scipy import signal as sps
+
+    from epicycle.pipeline.spectra import window_values
+
+    x = np.random.default_rng(size).standard_normal(size)
+    fs = 25600.0
+    m = stft_map(x, fs, window_samples=window_samples, overlap=overlap, t0_s=1.5)
+    w = window_values("hamming", window_samples)
+    hop = max(1, round(window_samples * (1.0 - overlap)))
+    ref = sps.ShortTimeFFT(w / w.sum(), hop, fs, scale_to=None)
+    p0, p1 = ref.lower_border_end[1], ref.upper_border_begin(size)[1]
+    amp = 2.0 * np.abs(ref.stft(x, p0=p0, p1=p1)).T
+    amp[:, 0] /= 2.0
+    assert m.amplitude.shape == amp.shape
+    np.testing.assert_allclose(m.amplitude, amp, rtol=0, atol=1e-14 * amp.max())
+    np.testing.assert_allclose(m.time_s, 1.5 + ref.t(size, p0=p0, p1=p1), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(m.frequencies_hz, ref.f)
