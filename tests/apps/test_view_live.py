@@ -87,9 +87,7 @@ def test_stream_view_saved_reads_back(bench_csv: Path, tmp_path: Path) -> None:
     # the daemon's own averages of the latest window, once per map update that followed new
     # windows (tests/apps/test_view_averages.py: sample for sample), on the window timeline
     assert 1 <= n["averages"] <= min(n["windows"], n["map"])
-    assert {rows[f"/tsa/{a}"] for a in ("carrier", "planet1", "planet3", "sun")} == {
-        n["averages"]
-    }
+    assert {rows[f"/tsa/{a}"] for a in ("carrier", "planet1", "planet3", "sun")} == {n["averages"]}
     assert {"time", "carrier_mrev", "window"} <= timelines["/tsa/carrier"]
     # min/max of every block: 12 blocks of 4096 samples in runs of 82 → 50 rows each
     assert rows["/waveform/acc_ring/min"] == rows["/waveform/tacho/max"] == 12 * 50
