@@ -379,7 +379,8 @@ def stft_map(
         amp[a : a + p.size] = np.abs(np.fft.rfft(frames[p * hop - mid] * w, axis=1))
     amp *= 2.0
     amp[:, 0] /= 2.0
-    return StftMap(np.fft.rfftfreq(n, 1.0 / fs_hz), t0_s + index * (hop / fs_hz), amp)
+    freq = np.fft.rfftfreq(n, 1.0 / fs_hz).astype(np.float64)
+    return StftMap(freq, (t0_s + index * (hop / fs_hz)).astype(np.float64), amp)
 
 
 @dataclass(frozen=True)

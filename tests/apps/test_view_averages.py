@@ -7,6 +7,7 @@ computes no averages of its own.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
@@ -129,3 +130,24 @@ def test_windows_without_averages_draw_none(daemon_items: list[tuple[Any, ...]])
     assert view.counts.map_updates >= 3
     assert view.counts.averages == 0
     assert not [u for u in updates if u.path.startswith("/tsa/")]
+
+
+def test_waveform_runs_split_where_blocks_do_not_follow() -> None:
+    """The min/max rows are reduced per run of blocks without holes: a hole or another rate
+    starts a new run, exactly where :func:`_follows` says a block does not continue the last.
+    """
+    from epicycle.apps.viewer.live import _follows, _runs
+    from epicycle.core import Channel
+
+    def ch(t0_s: float, n: int, fs_hz: float = 100.0) -> Channel:
+        return Channel("a", np.zeros(n), fs_hz, "acceleration", "m/s^2", t0_s)
+
+    # 0–1 s, 1–1.5 s (follows), hole, 2–3 s, 3–3.5 s at 200 Hz (another rate), 3.5–4 s
+    parts = [ch(0.0, 100), ch(1.0, 50), ch(2.0, 100), ch(3.0, 100, 200.0), ch(3.5, 100, 200.0)]
+    runs = _runs(parts)
+    assert [len(r) for r in runs] == [2, 1, 2]
+    assert [r[0] for r in runs] == [parts[0], parts[2], parts[3]]
+    for run in runs:
+        assert all(_follows(a, b) for a, b in itertools.pairwise(run))
+    assert _runs(parts[:1]) == [parts[:1]]
+    assert _runs([]) == []

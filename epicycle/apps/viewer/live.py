@@ -22,6 +22,7 @@ each time half of what is left is spent.
 from __future__ import annotations
 
 import collections
+import itertools
 import logging
 import math
 import threading
@@ -140,14 +141,16 @@ def _follows(last: Channel, ch: Channel) -> bool:
 
 
 def _runs(parts: list[Channel]) -> list[list[Channel]]:
-    """``parts`` split into runs without holes."""
-    runs: list[list[Channel]] = []
-    for ch in parts:
-        if runs and _follows(runs[-1][-1], ch):
-            runs[-1].append(ch)
-        else:
-            runs.append([ch])
-    return runs
+    """``parts`` split into runs without holes (:func:`_follows` of each pair, at once)."""
+    if len(parts) < 2:
+        return [parts] if parts else []
+    t0 = np.array([c.t0_s for c in parts])
+    n = np.array([c.samples.size for c in parts])
+    fs = np.array([c.fs_hz for c in parts])
+    step = 1.0 / fs[1:]
+    follows = (fs[1:] == fs[:-1]) & (np.abs(t0[1:] - (t0[:-1] + n[:-1] * step)) < 0.5 * step)
+    cuts = [0, *(np.flatnonzero(~follows) + 1).tolist(), len(parts)]
+    return [parts[a:b] for a, b in itertools.pairwise(cuts)]
 
 
 @dataclass
@@ -310,8 +313,8 @@ class LiveView:
                 same.setdefault(tuple(sorted(row)), []).append(i)
             for idx in same.values():
                 self._levels([windows[i] for i in idx], [shown[i] for i in idx], rows)
-        for path, (stamps, values) in rows.items():
-            self.out.put(Series(path, Stamps.join(stamps), np.asarray(values, dtype=np.float64)))
+        for u in _trend_series(rows):
+            self.out.put(u)
 
     def _levels(
         self,
@@ -619,6 +622,21 @@ def _add_row(
     stamps, values = rows.setdefault(path, ([], []))
     stamps.append(stamp)
     values.append(value)
+
+
+def _trend_series(rows: dict[str, tuple[list[Stamp], list[float]]]) -> list[Series]:
+    """One multi-row Series per trend; trends of the same windows share one
+    :class:`Stamps` and follow each other (the sink builds their time columns once).
+    """
+    joined: dict[tuple[int, ...], Stamps] = {}
+    series = []
+    for path, (stamps, values) in rows.items():
+        key = tuple(map(id, stamps))
+        if key not in joined:
+            joined[key] = Stamps.join(stamps)
+        series.append(Series(path, joined[key], np.asarray(values, dtype=np.float64)))
+    series.sort(key=lambda u: id(u.stamps))
+    return series
 
 
 def _vibration_channel(block: Recording, cfg: GearboxConfig) -> str | None:
