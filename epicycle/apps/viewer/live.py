@@ -232,6 +232,7 @@ class LiveView:
         self._raw: dict[str, list[Channel]] = {}
         self._raw_blocks = 0
         self._pending: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+        self._joined = np.empty(0)  # reused by _reduce_waveforms
         self._windows: list[tuple[dict[str, Any], Stamp]] = []
         self._seen: set[str] = set()
         self._states: dict[str, str] = {}
@@ -582,13 +583,20 @@ class LiveView:
     def _reduce_waveforms(self) -> None:
         """Min/max rows of the blocks kept since the last reduction: one concatenation and
         one reshape per channel and run without holes (rows of a run continue across blocks).
+        The concatenation goes into one buffer kept across reductions: a fresh megabyte array
+        each time costs more in page faults than the reduction itself.
         """
         for name, parts in self._raw.items():
             if not parts:
                 continue
             for run in _runs(parts):
                 first = run[0]
-                x = first.samples if len(run) == 1 else np.concatenate([c.samples for c in run])
+                x = first.samples
+                if len(run) > 1:
+                    size = sum(c.samples.size for c in run)
+                    if self._joined.size < size:
+                        self._joined = np.empty(size)
+                    x = np.concatenate([c.samples for c in run], out=self._joined[:size])
                 k = max(1, round(first.fs_hz / content.WAVEFORM_RATE_HZ))
                 lo, hi = im.minmax(x, k)
                 t = first.t0_s + np.arange(lo.size) * (k / first.fs_hz)
