@@ -22,6 +22,7 @@ each time half of what is left is spent.
 from __future__ import annotations
 
 import collections
+import functools
 import itertools
 import logging
 import math
@@ -301,10 +302,10 @@ class LiveView:
         shown: list[set[str]] = []
         for row, stamp in windows:
             paths = set()
-            for name in sorted(row):
-                if _is_indicator(name, row[name]):
-                    path = "/indicators/" + name.replace(":", "_")
-                    _add_row(rows, path, stamp, float(row[name]))
+            for name, path in _trend_paths(tuple(row)):
+                value = row[name]
+                if _is_number(value):
+                    _add_row(rows, path, stamp, float(value))
                     paths.add(path)
             shown.append(paths)
         if self._judge is not None:
@@ -654,13 +655,23 @@ def _vibration_channel(block: Recording, cfg: GearboxConfig) -> str | None:
         return None
 
 
-def _is_indicator(name: str, value: Any) -> bool:
-    head, _, tail = name.partition("_")
-    numeric = isinstance(value, int | float) and not isinstance(value, bool)
-    return numeric and (
-        name == "speed_quality"
-        or (head in content.INDICATOR_PREFIXES and tail in content.INDICATOR_SUFFIXES)
-    )
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+@functools.lru_cache(maxsize=64)
+def _trend_paths(columns: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    """(column, entity path) of the indicator columns shown as trends, in name order; every
+    window of a stream has the same columns, so this is worked out once per column set.
+    """
+    out = []
+    for name in sorted(columns):
+        head, _, tail = name.partition("_")
+        if name == "speed_quality" or (
+            head in content.INDICATOR_PREFIXES and tail in content.INDICATOR_SUFFIXES
+        ):
+            out.append((name, "/indicators/" + name.replace(":", "_")))
+    return tuple(out)
 
 
 def event_level(ev: dict[str, Any]) -> str:
