@@ -52,6 +52,24 @@ def test_queue_keeps_latest_heavy_and_counts_drops() -> None:
     assert [u.text for u in got if isinstance(u, Event)] == ["e0", "e1", "e2"]
 
 
+def test_queue_makes_room_for_light_updates_as_they_are_taken() -> None:
+    q = UpdateQueue(maxsize=2)
+    q.put(_image())
+    for i in range(3):
+        q.put(_event(i))  # the third is refused: two light ones are queued (the image aside)
+    assert q.drops.light == 1
+    assert isinstance(q.get(), MapImage)  # taking a heavy one makes no light room
+    q.put(_event(3))
+    assert q.drops.light == 2
+    first = q.get()
+    assert isinstance(first, Event)
+    assert first.text == "e0"
+    q.put(_event(4))  # a light one taken: room for one more
+    assert q.drops.light == 2
+    q.close()
+    assert [u.text for u in iter(q.get, None) if isinstance(u, Event)] == ["e1", "e4"]
+
+
 def test_lossless_queue_waits_for_the_consumer() -> None:
     q = UpdateQueue(maxsize=2, lossless=True)
     n = 50

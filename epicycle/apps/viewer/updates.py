@@ -172,6 +172,7 @@ class UpdateQueue:
     _items: deque[Update] = field(default_factory=deque)
     _cond: threading.Condition = field(default_factory=threading.Condition)
     _closed: bool = False
+    _light: int = 0  # light updates queued (put is O(1) for them however full the queue)
 
     def put(self, update: Update) -> None:
         """Queue ``update``; replaces a pending heavy update of the same entity."""
@@ -187,10 +188,11 @@ class UpdateQueue:
                         del self._items[i]
                         self.drops.heavy += 1
                         break
-            elif sum(not u.heavy for u in self._items) >= self.maxsize:
+            elif self._light >= self.maxsize:
                 self.drops.light += 1
                 return
             self._items.append(update)
+            self._light += not update.heavy
             self._cond.notify_all()
 
     def get(self) -> Update | None:
@@ -201,6 +203,7 @@ class UpdateQueue:
             if not self._items:
                 return None
             item = self._items.popleft()
+            self._light -= not item.heavy
             self._cond.notify_all()
             return item
 
