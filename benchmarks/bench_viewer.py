@@ -6,9 +6,10 @@ stream of :mod:`benchmarks.bench_monitor` (4 accelerometers at 25.6 kHz + the ca
 attached to its drop-counting consumer queue: the view keeps the latest 4 s, reduces the
 blocks to min/max waveform rows 32 blocks at a time, sends them and the windows' trends once a
 second and, at most once a second and at most 5 % of the time, order-tracks the latest
-snapshot into the order × rpm and order × time maps, the spectrogram, the spectrum and the
-averages, and hands them to the rerun thread — connected to a gRPC address where no viewer
-listens (rerun 0.41's ``log()`` blocks once its buffer is full). The reference is the same
+snapshot into the order × rpm and order × time maps, the spectrogram and the spectrum, draws
+the averages the daemon computed the latest window's row from (handed over with the window,
+not computed again), and hands them to the rerun thread — connected to a gRPC address where no
+viewer listens (rerun 0.41's ``log()`` blocks once its buffer is full). The reference is the same
 daemon without a viewer, measured in the same run, alternating runs (median of ``ROUNDS``).
 Target: ratio ≥ 0.9; drops are counted and printed, processing never waits. Beside it, the
 ratio of the process CPU seconds of the same work (bare / with the view: all threads, rerun's
