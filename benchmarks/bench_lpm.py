@@ -37,8 +37,9 @@ from epicycle.models.lpm.simulate import (
     system_matrices,
 )
 from epicycle.models.scenarios import build_scenario
-from epicycle.models.solver.integrate import NewmarkSystem, newmark_direct, small_blas
+from epicycle.models.solver.integrate import NewmarkSystem, newmark_direct
 from epicycle.resources import config_path
+from epicycle.threads import single_thread_blas
 
 DURATION_S = 10.0
 FS_HZ = 20480.0
@@ -71,7 +72,7 @@ def _inputs(cfg: GearboxConfig, duration_s: float, variant: Variant, bench: bool
 
 def _integration_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> tuple[float, float]:
     """Wall and CPU time of :func:`run_model` alone (the integration with its matrix set-up)."""
-    with small_blas():
+    with single_thread_blas():
         model, motion, k_grid, system, K = _inputs(cfg, DURATION_S, variant, bench)
         t0, c0 = time.perf_counter(), time.process_time()
         run_model(model, motion, k_grid, system, K)
@@ -112,7 +113,7 @@ def _reference_time(cfg: GearboxConfig, variant: Variant, bench: bool) -> float:
         return np.rint(t / dt).astype(int)
 
     t0 = time.perf_counter()
-    with small_blas():  # the fair setting for 18–72 DOF solves (see integrate.small_blas)
+    with single_thread_blas():  # the fair setting for 18–72 DOF solves (epicycle.threads)
         newmark_direct(
             system, dt_s=dt, n_steps=n, q0=np.zeros(asm.n_dof), v0=np.zeros(asm.n_dof),
             stiffness=lambda t: k_grid[index(t)], force_shapes=shapes,

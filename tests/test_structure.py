@@ -33,6 +33,7 @@ LAYERS = {
     "errors": 1,
     "resources": 1,
     "jit": 1,
+    "threads": 1,
 }
 
 

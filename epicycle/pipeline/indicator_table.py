@@ -71,6 +71,7 @@ from epicycle.pipeline.tsa.windows import (
     planet_hunting_revs,
     window_span_s,
 )
+from epicycle.threads import with_single_thread_blas
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -566,6 +567,7 @@ def report_shaft(cfg: GearboxConfig, profile: SpeedProfile) -> str:
     return profile.shaft
 
 
+@with_single_thread_blas
 def indicators(
     rec: Recording,
     cfg: GearboxConfig,

@@ -54,6 +54,7 @@ from epicycle.pipeline.indicator_table import (
     window_row,
     window_span_s,
 )
+from epicycle.threads import with_single_thread_blas
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -250,6 +251,7 @@ class IndicatorStream:
 
     # ------------------------------------------------------------------ public
 
+    @with_single_thread_blas
     def push(self, block: Recording) -> list[dict[str, float | str]]:
         """Add one block; return the rows of the windows it completed (oldest first)."""
         self._append(block)
@@ -260,6 +262,7 @@ class IndicatorStream:
         self._trim()
         return rows
 
+    @with_single_thread_blas
     def flush(self) -> list[dict[str, float | str]]:
         """End of stream: track what is left and return the last complete windows."""
         rows: list[dict[str, float | str]] = []

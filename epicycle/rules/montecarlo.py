@@ -62,6 +62,7 @@ from epicycle.rules.study_defects import (
 )
 from epicycle.rules.thresholds import runs_for_pfa
 from epicycle.rules.window_classes import fit_window_docs, short_window_revs
+from epicycle.threads import with_single_thread_blas
 
 if TYPE_CHECKING:
     from epicycle.models.scenario_file import ScenarioSpec
@@ -489,6 +490,7 @@ def case_duration_s(
     return float(min(max(duration_s, needed), max_factor * duration_s))
 
 
+@with_single_thread_blas
 def _case_table(
     case: Case,
     *,

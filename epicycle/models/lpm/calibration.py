@@ -46,7 +46,7 @@ from epicycle.models.lpm.calibration_groups import (
 from epicycle.models.lpm.modal import Modes, modes_of
 from epicycle.models.lpm.modal_targets import TargetMode, mac_matrix, pair_modes
 from epicycle.models.lpm.params import model_params
-from epicycle.models.solver.integrate import small_blas
+from epicycle.threads import single_thread_blas
 
 FloatArray = NDArray[np.float64]
 MAX_CONDITION = 1e3
@@ -458,7 +458,7 @@ def calibrate(
     if not (math.isfinite(prior_weight) and prior_weight >= 0):
         raise ConfigError("prior_weight", f"must be finite and ≥ 0, got {prior_weight}")
     params = expand(params) if params is not None else None
-    with small_blas():
+    with single_thread_blas():
         if params is not None and len(targets) <= len(params) and prior_weight == 0:
             raise ConfigError(
                 "targets",

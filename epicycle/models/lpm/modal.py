@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from epicycle.config import GearboxConfig
 from epicycle.models.lpm.assembly import Assembly, assemble
 from epicycle.models.lpm.params import Variant, model_params
-from epicycle.models.solver.integrate import small_blas
+from epicycle.threads import single_thread_blas
 
 FloatArray = NDArray[np.float64]
 ROTATIONAL_SLOTS = ("u", "z")
@@ -181,7 +181,7 @@ def modal(
     bench : bool, optional
         Back-to-back bench (default: when ``[lpm.bench]`` exists).
     """
-    with small_blas():
+    with single_thread_blas():
         return modes_of(assemble(model_params(cfg, variant=variant, bench=bench)))
 
 

@@ -83,7 +83,7 @@ from epicycle.models.lpm.stiffness_grid import (
 )
 from epicycle.models.scenario_file import ScenarioSpec
 from epicycle.models.scenarios import Points, Scenario, build_scenario
-from epicycle.models.solver.integrate import small_blas
+from epicycle.threads import single_thread_blas
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -224,7 +224,7 @@ def simulate(
         spec = spec.with_options(source="simulate() arguments", **options)
     sc = spec.resolved()
     n = _check_inputs(sc.duration_s, sc.fs_hz, sc.severity)  # type: ignore[arg-type]
-    with small_blas():
+    with single_thread_blas():
         return _simulate(
             cfg, n, sc, smooth_harmonics=smooth_harmonics, gravity=gravity, laws=laws,
             defects=defects,

@@ -22,11 +22,9 @@ is installed (an optional dependency); without it a numpy loop runs the same alg
 
 from __future__ import annotations
 
-import contextlib
 import logging
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -64,7 +62,6 @@ __all__ = [
     "newmark",
     "newmark_direct",
     "rayleigh",
-    "small_blas",
 ]
 
 #: Steps handed to the compiled kernel per call (callbacks are evaluated per block).
@@ -114,28 +111,6 @@ def modal_form(
     if np.abs(off).max(initial=0.0) > tol * max(np.abs(c).max(initial=0.0), 1e-300):
         return None
     return phi, lam, c
-
-
-_CONTROLLER: list[Any] = []
-
-
-@contextlib.contextmanager
-def small_blas() -> Iterator[None]:
-    """Single-threaded BLAS/LAPACK for the small dense matrices of an LPM.
-
-    Threading a 72 × 72 eigenproblem costs far more in synchronisation than it saves (100×
-    slower on a loaded 2-core machine); uses threadpoolctl when installed, else does nothing.
-    The library scan of threadpoolctl (≈ 5 ms) runs once per process.
-    """
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:
-        yield
-        return
-    if not _CONTROLLER:
-        _CONTROLLER.append(ThreadpoolController())
-    with _CONTROLLER[0].limit(limits=1):
-        yield
 
 
 def blocks(*matrices: FloatArray) -> list[NDArray[np.int_]]:
