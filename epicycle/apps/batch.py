@@ -13,6 +13,7 @@ import glob
 import logging
 import os
 import sys
+import weakref
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -121,8 +122,18 @@ def run_batch(
     if workers == 1 or len(items) <= 1:
         return [_guarded(func, it) for it in _progress(items, progress, label)]
     with ProcessPoolExecutor(max_workers=workers, mp_context=_context(func, preload)) as pool:
-        futures = [pool.submit(_guarded, func, it) for it in items]
-        return [f.result() for f in _progress(futures, progress, label)]
+        return _on_pool(pool, func, items, progress, label)
+
+
+def _on_pool(
+    pool: ProcessPoolExecutor,
+    func: Callable[[T], R],
+    items: Sequence[T],
+    progress: bool,
+    label: str,
+) -> list[tuple[R | None, str | None]]:
+    futures = [pool.submit(_guarded, func, it) for it in items]
+    return [f.result() for f in _progress(futures, progress, label)]
 
 
 def _context(func: Callable[..., Any], preload: Sequence[str]) -> Any:
@@ -184,8 +195,20 @@ def add_batch_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port, or 'local'")
 
 
-#: Modules a Monte-Carlo worker needs warm (imported once by the fork server).
-MONTE_CARLO_PRELOAD = ("epicycle.rules.montecarlo", "epicycle.models", "epicycle.pipeline")
+#: Modules a Monte-Carlo worker needs warm (imported once by the fork server; a module that
+#: is not installed, e.g. the optional numba, is skipped by the fork server). Besides the
+#: packages, the ones a first case would otherwise import in every worker (measured: numba and
+#: llvmlite ≈ 0.3 s, the default LPM and tooth geometry, threadpoolctl, pyarrow via pandas).
+MONTE_CARLO_PRELOAD = (
+    "epicycle.rules.montecarlo",
+    "epicycle.models",
+    "epicycle.models.lpm.default_lpm",
+    "epicycle.models.tooth",
+    "epicycle.pipeline",
+    "numba",
+    "threadpoolctl",
+    "pyarrow",
+)
 
 
 def batch_mapper(
@@ -195,22 +218,34 @@ def batch_mapper(
 
     The mapper keeps input order, so a seeded Monte-Carlo gives the same table on any
     engine. An item that fails stops the run with the item's error, as it would serially.
+    A process-pool mapper keeps one pool for all its calls (a baseline maps its healthy and
+    then its faulty cases): the workers keep what they built for the first cases (the LPM's
+    mesh-stiffness grid, numba's loaded kernels, ≈ 1 s a worker) instead of a second pool
+    building it again; the pool shuts down when the mapper is collected or at exit.
     """
     workers, scheduler = int(args.workers), args.scheduler
     if workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
     if workers == 1 and scheduler is None:
         return None
+    pools: list[ProcessPoolExecutor] = []
 
     def mapper(func: Callable[[T], R], items: Sequence[T]) -> list[R]:
-        pairs = run_batch(
-            func,
-            items,
-            workers=workers,
-            scheduler=scheduler,
-            label=label,
-            preload=MONTE_CARLO_PRELOAD,
-        )
+        if scheduler is not None or len(items) <= 1:
+            pairs = run_batch(
+                func,
+                items,
+                workers=workers,
+                scheduler=scheduler,
+                label=label,
+                preload=MONTE_CARLO_PRELOAD,
+            )
+        else:
+            if not pools:
+                ctx = _context(func, MONTE_CARLO_PRELOAD)
+                pools.append(ProcessPoolExecutor(max_workers=workers, mp_context=ctx))
+                weakref.finalize(mapper, pools[0].shutdown)
+            pairs = _on_pool(pools[0], func, items, False, label)
         for index, (_, error) in enumerate(pairs):
             if error is None:
                 continue

@@ -109,3 +109,22 @@ def _env() -> dict[str, str]:
     import os
 
     return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+
+def _worker_pid(_: int) -> int:
+    import os
+
+    return os.getpid()
+
+
+def test_a_pool_mapper_keeps_its_workers_across_calls() -> None:
+    """A baseline maps healthy then faulty cases: the second call runs on the same worker
+    processes (what they built for the first cases is kept), none of them this process."""
+    import os
+
+    mapper = _mapper(2)
+    first = set(mapper(_worker_pid, list(range(8))))
+    second = set(mapper(_worker_pid, list(range(8))))
+    assert os.getpid() not in first
+    assert 1 <= len(first) <= 2
+    assert second <= first
