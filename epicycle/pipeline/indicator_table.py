@@ -423,6 +423,7 @@ def window_row(
     torque: Channel | None,
     speed_quality: float,
     report_shaft: str,
+    sink: list[JudgedAverages] | None = None,
 ) -> dict[str, float | str]:
     """One table row: indicators of ``win``, raw statistics, operating descriptors.
 
@@ -440,6 +441,8 @@ def window_row(
         Speed quality of the window, [0, 1].
     report_shaft : str
         Shaft whose rpm the operating columns report.
+    sink : list, optional
+        Receives the window's :class:`~epicycle.pipeline.trace.JudgedAverages`.
     """
     rows = window_rows(
         [win],
@@ -449,6 +452,7 @@ def window_row(
         torque=torque,
         speed_qualities=[speed_quality],
         report_shaft=report_shaft,
+        sink=sink,
     )
     return rows[0]
 

@@ -18,8 +18,9 @@ Design (ObsPy/scipy ``ShortTimeFFT`` habit: process in parts, stitch determinist
    segments exactly as in one long record.
 2. **Windows of whole carrier revolutions.** Angle samples accumulate; every ``hop_revs``
    revolutions a window of ``window_revs`` revolutions is handed to
-   :func:`epicycle.pipeline.indicator_table.window_rows` — the very function the batch table
-   uses. The averages each row was computed from are kept beside the rows of the last
+   :func:`epicycle.pipeline.indicator_table.window_row` — the one-window form of the very
+   function the batch table uses (:func:`~epicycle.pipeline.indicator_table.window_rows`).
+   The averages each row was computed from are kept beside the rows of the last
    :meth:`IndicatorStream.push` or :meth:`IndicatorStream.flush`
    (:attr:`IndicatorStream.window_averages`), so a viewer shows what was judged without
    computing them again.
@@ -54,7 +55,7 @@ from epicycle.pipeline.indicator_table import (
     PlanetaryContext,
     default_report_shaft,
     primary_channel,
-    window_rows,
+    window_row,
     window_span_s,
 )
 from epicycle.pipeline.trace import JudgedAverages
@@ -464,16 +465,16 @@ class IndicatorStream:
         t0, t1 = window_span_s(win)
         torque = next((b for b in st.buffers.values() if b.quantity == "torque"), None)
         quality = min((q for lo, hi, q in st.qualities if hi > t0 and lo < t1), default=0.0)
-        return window_rows(
-            [win],
+        return window_row(
+            win,
             ctx,
             st.indicator,
-            raws=[st.buffers[ctx.channel].channel(t0, t1).samples],
+            raw=st.buffers[ctx.channel].channel(t0, t1).samples,
             torque=None if torque is None else torque.channel(t0, t1),
-            speed_qualities=[quality],
+            speed_quality=quality,
             report_shaft=default_report_shaft(self.cfg),
             sink=self.window_averages,
-        )[0]
+        )
 
 
 class GenericStream:
