@@ -39,10 +39,11 @@ def _count_loads(monkeypatch: pytest.MonkeyPatch) -> Counter[str]:
 
 
 def _read(path: Path) -> tuple[Counter[str], dict[str, list[float]], list[str]]:
-    """Temporal rows per entity, their scalars, and the event texts of a saved view."""
+    """Temporal rows per entity, their scalars, and the event texts of a saved view (in the
+    order they were logged)."""
     rows: Counter[str] = Counter()
     values: dict[str, list[float]] = {}
-    texts: list[str] = []
+    logged: list[tuple[bytes, str]] = []
     for chunk in rr.chunk.RrdReader(path).stream():
         if chunk.is_static:
             continue
@@ -53,8 +54,12 @@ def _read(path: Path) -> tuple[Counter[str], dict[str, list[float]], list[str]]:
             column = batch.column("Scalars:scalars").to_pylist()
             values.setdefault(entity, []).extend(v[0] for v in column)
         if entity == "/events":
-            texts += [v[0] for v in batch.column("TextLog:text").to_pylist()]
-    return rows, values, texts
+            ids = batch.column("rerun.controls.RowId").to_pylist()
+            text = [v[0] for v in batch.column("TextLog:text").to_pylist()]
+            logged += zip(ids, text, strict=True)
+    # in the order logged (row ids grow): rows with and without the window timeline are in
+    # separate chunks, which one flush of the batcher writes in no particular order
+    return rows, values, [text for _, text in sorted(logged)]
 
 
 def test_monitor_view_draws_the_daemons_levels_and_system_events(
