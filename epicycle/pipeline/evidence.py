@@ -32,6 +32,9 @@ Envelope and order spectra (independent of the separation)
     is compared with the median of its neighbouring bins. The spectra cannot tell which planet
     is faulty, and lines of sun and planet faults interleave, so they support the separated
     averages rather than replace them.
+
+Which of this evidence, and which of its thresholds, transfer beyond the LPM (measured on the
+phenomenological simulator): docs/evidence-transfer.md.
 """
 
 from __future__ import annotations
