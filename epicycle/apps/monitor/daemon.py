@@ -509,9 +509,10 @@ class _Daemon:
         )
         final = Step(events=[*_drain(self.inbox), stop_ev], checkpoint=self.proc.checkpoint())
         self.writer.q.put((final, None, self.proc.state_doc()))
-        events = [event_dict(e) for e in final.events]
+        items = consumer_items(final, None)  # a view logs the stop too
         for c in self.opts.consumers:
-            c.offer(("events", events))  # a view logs the stop too
+            for item in items:
+                c.offer(item)
             c.close()
         self.writer.q.put(None)
         self.writer.join(timeout=60)

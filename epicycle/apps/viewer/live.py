@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from epicycle.apps import plot_convention as pc
 from epicycle.apps.orders import default_max_order, samples_per_rev_for, vibration_channel
@@ -133,23 +134,30 @@ class _Revs:
         return np.maximum(0, np.rint(1000.0 * rev)).astype(np.int64)
 
 
+def _continues(
+    prev_t0_s: Any, prev_n: Any, prev_fs_hz: Any, t0_s: Any, fs_hz: Any
+) -> NDArray[np.bool_]:
+    """Whether a part starting at ``t0_s`` continues one of ``prev_n`` samples from
+    ``prev_t0_s`` without a hole (same rate, next sample); elementwise on arrays.
+    """
+    step = 1.0 / np.asarray(fs_hz, dtype=np.float64)
+    gap = np.abs(t0_s - (prev_t0_s + prev_n * step))
+    return np.asarray((fs_hz == prev_fs_hz) & (gap < 0.5 * step))
+
+
 def _follows(last: Channel, ch: Channel) -> bool:
-    """Whether ``ch`` continues ``last`` without a hole (same rate, next sample)."""
-    step = 1.0 / ch.fs_hz
-    return ch.fs_hz == last.fs_hz and (
-        abs(ch.t0_s - (last.t0_s + last.samples.size * step)) < 0.5 * step
-    )
+    """Whether ``ch`` continues ``last`` without a hole (:func:`_continues`)."""
+    return bool(_continues(last.t0_s, last.samples.size, last.fs_hz, ch.t0_s, ch.fs_hz))
 
 
 def _runs(parts: list[Channel]) -> list[list[Channel]]:
-    """``parts`` split into runs without holes (:func:`_follows` of each pair, at once)."""
+    """``parts`` split into runs without holes (:func:`_continues` of each pair, at once)."""
     if len(parts) < 2:
         return [parts] if parts else []
     t0 = np.array([c.t0_s for c in parts])
     n = np.array([c.samples.size for c in parts])
     fs = np.array([c.fs_hz for c in parts])
-    step = 1.0 / fs[1:]
-    follows = (fs[1:] == fs[:-1]) & (np.abs(t0[1:] - (t0[:-1] + n[:-1] * step)) < 0.5 * step)
+    follows = _continues(t0[:-1], n[:-1], fs[:-1], t0[1:], fs[1:])
     cuts = [0, *(np.flatnonzero(~follows) + 1).tolist(), len(parts)]
     return [parts[a:b] for a, b in itertools.pairwise(cuts)]
 
