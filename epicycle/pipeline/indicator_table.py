@@ -28,8 +28,11 @@ Column names are stable snake_case:
 * evidence (dB over the local noise floor): ``planet<k>_fault_db``, ``sun_fault_db``,
   ``ring_fault_db``; ``planet<k>_local_db``, the same planet evidence in the local-path
   averages that the rigid-body ring motion cannot spread between planets
-  (:mod:`.local_separation`); envelope and order-spectrum lines ``sun_env_db``,
-  ``planet_env_db``, ``sun_sideband_db``, ``planet_sideband_db``;
+  (:mod:`.local_separation`); ``planet<k>_band_db``, ``sun_band_db``, ``ring_band_db``, the
+  same fault orders in the averages of the squared envelope of the band above the kept orders
+  (:mod:`.band_envelope`: where impacts ring, weighted by each planet's pass window);
+  envelope and order-spectrum lines ``sun_env_db``, ``planet_env_db``, ``sun_sideband_db``,
+  ``planet_sideband_db``;
 * ``raw_*`` statistics of the time signal; ``n_carrier_revs``, ``sensor_angle_deg``,
   ``sensor_angle_estimated_deg``, ``planet_pass_modulation``;
 * operating: ``rpm_mean``, ``rpm_min``, ``rpm_max`` (of the ``[operating]`` shaft, else the
@@ -60,6 +63,12 @@ from epicycle.kinematics import GearTrain, PlanetaryStage, classify_phasing
 from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
 from epicycle.pipeline.average_columns import IndicatorState, average_rows
+from epicycle.pipeline.band_envelope import (
+    band_envelope_signal,
+    band_evidence_db,
+    band_windows,
+    envelope_grid,
+)
 from epicycle.pipeline.generic import generic_table
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.trace import IndicatorTrace, JudgedAverages
@@ -80,10 +89,11 @@ log = logging.getLogger(__name__)
 #: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
 SAMPLES_PER_TOOTH = 12
 #: Low-pass of the carrier-angle tracking where it cannot decimate (``order_track``'s
-#: ``anti_alias``). Off: on the LPM the planet evidence leans on its kHz band folded into the
-#: fault orders (band-limited, a planet-1 spall reads 22/15/28 dB on planets 1/2/3 instead of
-#: 7/5/6 dB). On once the evidence is read where impacts ring (issue #17 item 1).
-PLANETARY_ANTI_ALIAS = False
+#: ``anti_alias``): content above the kept orders is removed, never folded into them (issue
+#: #17). The band it removes, where tooth impacts ring, is read as its own evidence instead
+#: (``*_band_db``, :mod:`.band_envelope`). Off, the LPM's planet evidence leant on that band
+#: folded into the fault orders.
+PLANETARY_ANTI_ALIAS = True
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
 
@@ -247,9 +257,13 @@ class _WindowAverages:
 
 
 def _window_averages(
-    win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState
+    win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState, band: AngleSignal | None
 ) -> _WindowAverages:
-    """Carrier TSA, separated planet and sun averages and the evidence of one window."""
+    """Carrier TSA, separated planet and sun averages and the evidence of one window.
+
+    ``band``: the same window of the resonance-band envelope (:mod:`.band_envelope`), or
+    ``None`` (its columns are then NaN).
+    """
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
     phase = tsa.planet_pass_phase(carrier, st, ctx.max_order)
@@ -257,6 +271,7 @@ def _window_averages(
     planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
     tail.update(_local_evidence(win, ctx, beta))
+    tail.update(band_evidence_db(band, st, beta, ctx.settings.window))
     if win.n_revs >= 4:
         tail.update(ev.spectral_evidence_db(win, carrier, st))
     else:
@@ -326,6 +341,7 @@ def windows_indicators(
     ctx: PlanetaryContext,
     state: IndicatorState,
     sink: list[JudgedAverages] | None = None,
+    bands: list[AngleSignal | None] | None = None,
 ) -> list[dict[str, float]]:
     """All angle-domain indicators of windows of whole carrier revolutions, in time order.
 
@@ -346,6 +362,9 @@ def windows_indicators(
     sink : list, optional
         Receives every window's averages (:class:`~epicycle.pipeline.trace.JudgedAverages`,
         what the report draws).
+    bands : list, optional
+        The same windows of the resonance-band envelope (:func:`track_band`; default none:
+        the ``*_band_db`` columns are NaN).
 
     Returns
     -------
@@ -353,11 +372,18 @@ def windows_indicators(
         The angle-domain columns of each window.
     """
     rows: list[dict[str, float]] = []
+    envelopes = list(bands) if bands is not None else [None] * len(wins)
+    if len(envelopes) != len(wins):
+        raise SignalError(f"{len(envelopes)} band-envelope windows for {len(wins)} windows")
     for first in range(0, len(wins), WINDOW_BATCH):
         parts: list[_WindowAverages] = []
         try:
-            for win in wins[first : first + WINDOW_BATCH]:
-                parts.append(_window_averages(win, ctx, state))
+            for win, band in zip(
+                wins[first : first + WINDOW_BATCH],
+                envelopes[first : first + WINDOW_BATCH],
+                strict=True,
+            ):
+                parts.append(_window_averages(win, ctx, state, band))
                 if sink is not None:
                     sink.append(_judged(win, parts[-1]))
         finally:
@@ -422,6 +448,7 @@ def window_row(
     torque: Channel | None,
     speed_quality: float,
     report_shaft: str,
+    band: AngleSignal | None = None,
 ) -> dict[str, float | str]:
     """One table row: indicators of ``win``, raw statistics, operating descriptors.
 
@@ -439,6 +466,8 @@ def window_row(
         Speed quality of the window, [0, 1].
     report_shaft : str
         Shaft whose rpm the operating columns report.
+    band : AngleSignal, optional
+        The same window of the resonance-band envelope (``*_band_db``; NaN without).
     """
     rows = window_rows(
         [win],
@@ -448,6 +477,7 @@ def window_row(
         torque=torque,
         speed_qualities=[speed_quality],
         report_shaft=report_shaft,
+        bands=[band],
     )
     return rows[0]
 
@@ -462,6 +492,7 @@ def window_rows(
     speed_qualities: list[float],
     report_shaft: str,
     sink: list[JudgedAverages] | None = None,
+    bands: list[AngleSignal | None] | None = None,
 ) -> list[dict[str, float | str]]:
     """:func:`window_row` of successive windows (one raw block and speed quality each).
 
@@ -484,6 +515,8 @@ def window_rows(
         Shaft whose rpm the operating columns report.
     sink : list, optional
         Receives each window's :class:`~epicycle.pipeline.trace.JudgedAverages`.
+    bands : list, optional
+        The same windows of the resonance-band envelope (:func:`track_band`).
 
     Returns
     -------
@@ -491,7 +524,7 @@ def window_rows(
         One table row per window.
     """
     rows: list[dict[str, float | str]] = [
-        dict(r) for r in windows_indicators(wins, ctx, state, sink)
+        dict(r) for r in windows_indicators(wins, ctx, state, sink, bands)
     ]
     for row, win, raw, quality in zip(rows, wins, raws, speed_qualities, strict=True):
         t0, t1 = window_span_s(win)
@@ -557,6 +590,23 @@ def track_carrier(
         anti_alias=PLANETARY_ANTI_ALIAS,
     )
     return ang, profile, ctx
+
+
+def track_band(rec: Recording, profile: SpeedProfile, ctx: PlanetaryContext) -> AngleSignal | None:
+    """The resonance-band envelope of ``ctx.channel`` in carrier angle, on the coarser grid
+    of :func:`.band_envelope.envelope_grid` (:mod:`.band_envelope`); ``None`` when no band
+    lies above the kept orders of :func:`track_carrier`.
+    """
+    q, top = envelope_grid(ctx.mesh, ctx.stage.n_planets)
+    return band_envelope_signal(
+        rec,
+        profile,
+        channel=ctx.channel,
+        samples_per_rev=ctx.mesh * q,
+        max_order=top,
+        train=ctx.train,
+        kept_band=ctx.max_order,
+    )
 
 
 def report_shaft(cfg: GearboxConfig, profile: SpeedProfile) -> str:
@@ -685,6 +735,7 @@ def _part_rows(
     shaft = report_shaft(cfg, profile)
     torque = torque_channel(rec)
     wins = carrier_windows(ang, window_revs)
+    bands = band_windows(track_band(rec, profile, ctx), wins, window_revs)
     spans = [window_span_s(win) for win in wins]
     rows = window_rows(
         wins,
@@ -695,5 +746,6 @@ def _part_rows(
         speed_qualities=[window_quality(profile, t0, t1) for t0, t1 in spans],
         report_shaft=shaft,
         sink=None if trace is None else trace.windows,
+        bands=bands,
     )
     return rows, profile.source, shaft

@@ -51,6 +51,7 @@ from epicycle.pipeline.indicator_table import (
     PlanetaryContext,
     default_report_shaft,
     primary_channel,
+    track_band,
     window_row,
     window_span_s,
 )
@@ -141,9 +142,10 @@ class StreamState:
     ``buffers``: raw samples still needed; ``segment``: next time segment to track;
     ``anchor``: (time, absolute angle of the tacho shaft) at the end of the last tracked
     segment; ``angle_*``: carrier-angle samples not yet consumed, the first at global sample
-    index ``angle_start_index``; ``next_window_rev``: first revolution of the next window;
-    ``qualities``: (t_start, t_end, speed quality) of recent segments; ``indicator``: running
-    NA4/NB4 baselines and the sensor angle.
+    index ``angle_start_index``; ``band_samples``: the resonance-band envelope on the same
+    samples (:mod:`.band_envelope`; NaN where a segment had none); ``next_window_rev``: first
+    revolution of the next window; ``qualities``: (t_start, t_end, speed quality) of recent
+    segments; ``indicator``: running NA4/NB4 baselines and the sensor angle.
     """
 
     buffers: dict[str, ChannelBuffer] = field(default_factory=dict)
@@ -152,6 +154,7 @@ class StreamState:
     anchor: tuple[float, float] | None = None
     angle_samples: FloatArray = field(default_factory=lambda: np.zeros(0))
     angle_times: FloatArray = field(default_factory=lambda: np.zeros(0))
+    band_samples: FloatArray = field(default_factory=lambda: np.zeros(0))
     angle_start_index: int = 0
     next_window_rev: int | None = None
     qualities: list[tuple[float, float, float]] = field(default_factory=list)
@@ -166,6 +169,7 @@ class StreamState:
             "anchor": None if self.anchor is None else list(self.anchor),
             "angle_samples": self.angle_samples.tolist(),
             "angle_times": self.angle_times.tolist(),
+            "band_samples": [None if np.isnan(v) else float(v) for v in self.band_samples],
             "angle_start_index": self.angle_start_index,
             "next_window_rev": self.next_window_rev,
             "qualities": [list(q) for q in self.qualities],
@@ -176,13 +180,17 @@ class StreamState:
     def from_dict(cls, d: dict[str, Any]) -> StreamState:
         """Rebuild from :meth:`to_dict` output."""
         anchor = d["anchor"]
+        angles = np.asarray(d["angle_samples"], dtype=np.float64)
+        # a state saved before the envelope existed: no envelope for its pending samples
+        band = d.get("band_samples", [None] * angles.size)
         return cls(
             buffers={k: ChannelBuffer.from_dict(v) for k, v in d["buffers"].items()},
             stream_t0_s=d["stream_t0_s"],
             segment=int(d["segment"]),
             anchor=None if anchor is None else (float(anchor[0]), float(anchor[1])),
-            angle_samples=np.asarray(d["angle_samples"], dtype=np.float64),
+            angle_samples=angles,
             angle_times=np.asarray(d["angle_times"], dtype=np.float64),
+            band_samples=np.array([np.nan if v is None else v for v in band], dtype=np.float64),
             angle_start_index=int(d["angle_start_index"]),
             next_window_rev=d["next_window_rev"],
             qualities=[(float(a), float(b), float(c)) for a, b, c in d["qualities"]],
@@ -360,9 +368,12 @@ class IndicatorStream:
             log.warning("stream segment %.1f–%.1f s skipped: %s", core_lo, core_hi, err)
             self._restart()
             return
+        band = track_band(rec, profile, ctx)
+        if band is not None and band.samples.size != ang.samples.size:
+            band = None
         self.state.anchor = (core_hi, float(profile.angle_at(core_hi)))
         self.state.qualities.append((core_lo, core_hi, float(profile.quality)))
-        self._keep_angle(ang, core_hi, final)
+        self._keep_angle(ang, core_hi, final, band)
 
     def _absolute(self, profile: SpeedProfile) -> SpeedProfile:
         """The segment profile shifted onto the stream's absolute angle."""
@@ -389,9 +400,12 @@ class IndicatorStream:
         st.anchor = None
         st.angle_samples = np.zeros(0)
         st.angle_times = np.zeros(0)
+        st.band_samples = np.zeros(0)
         st.next_window_rev = None
 
-    def _keep_angle(self, ang: AngleSignal, core_hi: float, final: bool) -> None:
+    def _keep_angle(
+        self, ang: AngleSignal, core_hi: float, final: bool, band: AngleSignal | None = None
+    ) -> None:
         st = self.state
         spr = ang.samples_per_rev
         idx = round(ang.start_rev) * spr + np.arange(ang.samples.size)
@@ -411,10 +425,12 @@ class IndicatorStream:
                 "stream: carrier-angle samples %d…%d missing; windows restart", expected, first
             )
             self._restart()
-            self._keep_angle(ang, core_hi, final)
+            self._keep_angle(ang, core_hi, final, band)
             return
         st.angle_samples = np.concatenate((st.angle_samples, ang.samples[keep]))
         st.angle_times = np.concatenate((st.angle_times, ang.times_s[keep]))
+        env = np.full(int(keep.sum()), np.nan) if band is None else band.samples[keep]
+        st.band_samples = np.concatenate((st.band_samples, env))
 
     # ------------------------------------------------------------------ windows
 
@@ -438,15 +454,20 @@ class IndicatorStream:
                 ctx.channel,
                 st.buffers[ctx.channel].unit,
             )
-            rows.append(self._row(win))
+            env = st.band_samples[a:b]
+            band = None
+            if env.size == win.samples.size and np.all(np.isfinite(env)):
+                band = AngleSignal(env, "carrier", spr, win.times_s, win.start_rev, ctx.channel)
+            rows.append(self._row(win, band))
             st.next_window_rev += hop
             drop = max(0, st.next_window_rev * spr - st.angle_start_index)
             st.angle_samples = st.angle_samples[drop:]
             st.angle_times = st.angle_times[drop:]
+            st.band_samples = st.band_samples[drop:]
             st.angle_start_index += drop
         return rows
 
-    def _row(self, win: AngleSignal) -> dict[str, float | str]:
+    def _row(self, win: AngleSignal, band: AngleSignal | None) -> dict[str, float | str]:
         st = self.state
         ctx = self._context()
         t0, t1 = window_span_s(win)
@@ -460,6 +481,7 @@ class IndicatorStream:
             torque=None if torque is None else torque.channel(t0, t1),
             speed_quality=quality,
             report_shaft=default_report_shaft(self.cfg),
+            band=band,
         )
 
 
