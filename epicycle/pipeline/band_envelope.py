@@ -9,9 +9,9 @@ Smith 1985 for the planet-pass transfer path of a ring sensor). This module demo
 band instead of folding it:
 
 1. the band lies in what the tracker's low-pass removes, above its stop edge at the top
-   carrier speed (``TRANSITION · max_order · f_hi``, :func:`.resample.plan_resampling`): of the
+   carrier speed (``TRANSITION · max_order · f_hi``, :func:`resonance_band_hz`): of the
    bands of width fs/8 there, the one whose complex envelope has the largest spectral
-   kurtosis (:func:`select_band`; Antoni 2006, 2007), so each record's own resonance;
+   kurtosis (:func:`select_band`; Antoni 2006, 2007), so the machine's own resonance;
 2. its squared envelope (:func:`squared_envelope`, from one FFT, critically decimated) is a
    low-frequency signal that carries each impact's time and the pass-window weight of the
    path it took;
@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import fft as sp_fft
 from scipy.fft import next_fast_len
 
@@ -76,12 +75,19 @@ def envelope_grid(mesh: int, n_planets: int) -> tuple[int, float]:
 
 
 def resonance_band_hz(
-    speed: SpeedProfile, fs_hz: float, *, max_order: float, train: GearTrain
+    speed: SpeedProfile,
+    fs_hz: float,
+    *,
+    max_order: float,
+    train: GearTrain,
+    top_carrier_hz: float | None = None,
 ) -> tuple[float, float] | None:
     """(low, high) edges of the band above the carrier tracker's kept orders, Hz.
 
-    ``None`` when the tracker keeps (nearly) the whole band, i.e. when less than
-    :data:`MIN_BAND_FRACTION` of the Nyquist frequency lies above its stop edge.
+    The low edge is the tracker's stop edge at the top carrier speed: ``top_carrier_hz`` (the
+    configured ``[operating]`` maximum, so that every record and stream segment of a machine
+    reads the same band), else the record's own top speed. ``None`` when less than
+    :data:`MIN_BAND_FRACTION` of the Nyquist frequency lies above it.
 
     Parameters
     ----------
@@ -93,11 +99,15 @@ def resonance_band_hz(
         Highest carrier order the tracking keeps.
     train : GearTrain
         The gear train (moves the profile to the carrier).
+    top_carrier_hz : float, optional
+        Highest carrier speed of the machine, rev/s.
     """
-    carrier = speed if speed.shaft == "carrier" else shaft_profile(speed, train, "carrier")
-    # the tracker's band edge at the top speed (plan_resampling's band_hz), from the knots
-    rate = np.abs(np.diff(carrier.angle_rev) / np.diff(carrier.times_s))
-    f_hi = float(rate.max()) if rate.size else 0.0
+    f_hi = top_carrier_hz
+    if f_hi is None:
+        carrier = speed if speed.shaft == "carrier" else shaft_profile(speed, train, "carrier")
+        # the tracker's band edge at the top speed (plan_resampling's band_hz), from the knots
+        rate = np.abs(np.diff(carrier.angle_rev) / np.diff(carrier.times_s))
+        f_hi = float(rate.max()) if rate.size else 0.0
     if not f_hi > 0:
         return None
     nyquist = fs_hz / 2.0
@@ -107,47 +117,15 @@ def resonance_band_hz(
     return low, nyquist
 
 
-def select_band(
-    spectrum: NDArray[np.complex128], fs_hz: float, n_fft: int, low_hz: float
-) -> tuple[int, int]:
-    """DFT bins [a, b) of the band above ``low_hz`` whose complex envelope is most impulsive.
+def select_band(x: FloatArray, fs_hz: float, low_hz: float) -> tuple[float, float]:
+    """The band above ``low_hz`` whose complex envelope is most impulsive, (low, high) Hz.
 
-    Candidates: bands of :data:`BAND_FRACTION`·n_fft bins (width fs/8) starting every half
-    width from ``low_hz`` (level 2 of Antoni's kurtogram grid, shifted to the band above the kept
-    orders), else the whole band above ``low_hz``; the one of largest spectral kurtosis
-    (:func:`.envelope.spectral_kurtosis`; Antoni 2006, MSSP 20(2)) of its critically
-    sampled complex envelope wins, so a record's own resonance is demodulated.
-
-    Parameters
-    ----------
-    spectrum : ndarray
-        ``rfft`` of the record over ``n_fft`` points.
-    fs_hz : float
-        Sample rate, Hz.
-    n_fft : int
-        FFT length.
-    low_hz : float
-        Lowest frequency of the band, Hz.
-    """
-    nyquist_bin = n_fft // 2
-    first = math.ceil(low_hz * n_fft / fs_hz)
-    size = int(BAND_FRACTION * n_fft)  # a fast FFT length (n_fft is a multiple of 8)
-    bins = [(a, a + size) for a in range(first, nyquist_bin - size + 1, size // 2)]
-    if not bins:
-        bins = [(first, nyquist_bin)]
-    scores = [spectral_kurtosis(sp_fft.ifft(spectrum[a:b])) for a, b in bins]
-    return bins[int(np.argmax(scores))]
-
-
-def squared_envelope(x: FloatArray, fs_hz: float, low_hz: float) -> tuple[FloatArray, float]:
-    """Squared envelope of the most impulsive band above ``low_hz`` (:func:`select_band`).
-
-    The band is chosen (:func:`select_band`) on the last :data:`SK_EXCERPT_S` of the
-    record; the envelope is computed from one FFT of the record (ends tapered over
-    :data:`END_TAPER_S`, so the circular transform has no jump): the band's bins, shifted
-    to zero frequency on a grid D times coarser, give the complex envelope at fs/D, where D
-    is the largest integer with band width ≤ fs/(2D) (the squared envelope's two-sided band
-    then fits its rate).
+    Read on the first :data:`SK_EXCERPT_S` of ``x`` (a stream's first segment holds the same
+    samples, so stream and batch choose the same band). Candidates: bands of width
+    :data:`BAND_FRACTION`·fs starting every half width from ``low_hz`` (level 2 of Antoni's
+    kurtogram grid, shifted above the kept orders), else the whole band above ``low_hz``; the
+    one of largest spectral kurtosis (:func:`.envelope.spectral_kurtosis`; Antoni 2006,
+    MSSP 20(2)) of its critically sampled complex envelope wins: the record's own resonance.
 
     Parameters
     ----------
@@ -157,6 +135,38 @@ def squared_envelope(x: FloatArray, fs_hz: float, low_hz: float) -> tuple[FloatA
         Sample rate, Hz.
     low_hz : float
         Lowest frequency of the band, Hz.
+    """
+    n = 8 * next_fast_len(math.ceil(min(x.size, SK_EXCERPT_S * fs_hz) / 8))
+    y = np.asarray(x[:n], dtype=np.float32)
+    spectrum = sp_fft.rfft(y - np.float32(np.mean(y)), n)
+    first = math.ceil(low_hz * n / fs_hz)
+    size = n // 8  # a fast FFT length
+    bins = [(a, a + size) for a in range(first, n // 2 - size + 1, size // 2)]
+    if not bins:
+        return low_hz, fs_hz / 2.0
+    scores = [spectral_kurtosis(sp_fft.ifft(spectrum[a:b])) for a, b in bins]
+    a, b = bins[int(np.argmax(scores))]
+    return a * fs_hz / n, b * fs_hz / n
+
+
+def squared_envelope(
+    x: FloatArray, fs_hz: float, band_hz: tuple[float, float]
+) -> tuple[FloatArray, float]:
+    """Squared envelope of the band ``band_hz`` of ``x``, critically decimated.
+
+    From one FFT of the record (ends tapered over :data:`END_TAPER_S`, so the circular
+    transform has no jump): the band's bins, shifted to zero frequency on a grid D times
+    coarser, give the complex envelope at fs/D, where D is the largest integer with band
+    width ≤ fs/(2D) (the squared envelope's two-sided band then fits its rate).
+
+    Parameters
+    ----------
+    x : ndarray
+        Samples of the record.
+    fs_hz : float
+        Sample rate, Hz.
+    band_hz : tuple of float
+        (low, high) edges of the band, Hz.
 
     Returns
     -------
@@ -170,22 +180,18 @@ def squared_envelope(x: FloatArray, fs_hz: float, low_hz: float) -> tuple[FloatA
         ramp = (0.5 - 0.5 * np.cos(np.pi * np.arange(taper) / taper)).astype(np.float32)
         y[:taper] *= ramp
         y[-taper:] *= ramp[::-1]
-    width = min(BAND_FRACTION * fs_hz, fs_hz / 2.0 - low_hz)
-    step = max(1, math.floor(fs_hz / (2.0 * width)))
-    # n_fft a multiple of 8·step: whole candidate bands of n_fft/8 bins, of fast length
-    n_fft = 8 * step * next_fast_len(math.ceil(y.size / (8 * step)))
+    lo, hi = band_hz
+    step = max(1, math.floor(fs_hz / (2.0 * (hi - lo))))
+    n_fft = step * next_fast_len(math.ceil(y.size / step))
     spectrum = sp_fft.rfft(y, n_fft)
-    # the band is chosen on the record's last seconds (the top speed of a run-up), at a
-    # fraction of the cost of the whole record's candidate envelopes
-    n_sk = 8 * next_fast_len(math.ceil(min(y.size, SK_EXCERPT_S * fs_hz) / 8))
-    a_sk, _ = select_band(sp_fft.rfft(y[-n_sk:], n_sk), fs_hz, n_sk, low_hz)
-    a = round(a_sk * n_fft / n_sk)
-    b = a + int(BAND_FRACTION * n_fft)
     m = n_fft // step
-    band = spectrum[a : min(b, a + m // 2)]
-    # |analytic signal| at sample k·step is (2/n_fft)·|Σ_j X[a+j] e^{2πi jk/m}|
+    a = math.ceil(lo * n_fft / fs_hz)
+    band = spectrum[a : min(math.floor(hi * n_fft / fs_hz), a + m // 2)]
+    # |analytic signal| at sample k·step is (2/n_fft)·|Σ_j X[a+j] e^{2πi jk/m}|; one sample
+    # more than the record spans, so the envelope covers the vibration's last sample
     c = sp_fft.ifft(band, m) * (2.0 * m / n_fft)
-    env = np.abs(c[: math.ceil(y.size / step)]) ** 2
+    count = min(m, math.ceil(y.size / step) + 1)
+    env = np.abs(c[:count]) ** 2
     return np.asarray(env, dtype=np.float64), fs_hz / step
 
 
@@ -194,16 +200,11 @@ def band_envelope_signal(
     speed: SpeedProfile,
     *,
     channel: str,
-    samples_per_rev: int,
-    max_order: float,
+    grid: tuple[int, float],
     train: GearTrain,
-    kept_band: float,
+    band_hz: tuple[float, float],
 ) -> AngleSignal | None:
-    """Squared envelope of the band above the kept orders, in carrier angle (module docstring).
-
-    The band lies above what ``order_track(..., shaft="carrier", max_order=kept_band)``
-    keeps; the envelope is tracked on its own grid of
-    ``samples_per_rev`` per carrier revolution up to ``max_order`` (same revolutions).
+    """Squared envelope of ``band_hz`` of ``channel`` in carrier angle (module docstring).
 
     Parameters
     ----------
@@ -213,29 +214,24 @@ def band_envelope_signal(
         Its speed profile.
     channel : str
         Accelerometer channel.
-    samples_per_rev : int
-        Carrier-angle samples per revolution of the envelope (:func:`envelope_grid`).
-    max_order : float
-        Highest carrier order of the envelope kept.
+    grid : tuple
+        (samples per carrier revolution, highest kept carrier order) of the envelope
+        (:func:`envelope_grid`).
     train : GearTrain
         The gear train.
-    kept_band : float
-        Highest carrier order the vibration's tracking keeps.
+    band_hz : tuple of float
+        The band (:func:`resonance_band_hz`, :func:`select_band`), Hz.
 
     Returns
     -------
     AngleSignal or None
-        The envelope (unit²) in whole carrier revolutions; ``None`` when no band lies above
-        the kept orders (:func:`resonance_band_hz`) and when the channel has gaps (the batch
-        table tracks each gap-free stretch on its own).
+        The envelope (unit²) in whole carrier revolutions; ``None`` when the channel has
+        gaps (the batch table tracks each gap-free stretch on its own).
     """
     ch = rec[channel]
     if ch.gaps:
         return None
-    band = resonance_band_hz(speed, ch.fs_hz, max_order=kept_band, train=train)
-    if band is None:
-        return None
-    env, rate = squared_envelope(ch.samples, ch.fs_hz, band[0])
+    env, rate = squared_envelope(ch.samples, ch.fs_hz, band_hz)
     unit = f"({ch.unit})^2" if ch.unit else ""
     env_ch = Channel(ch.name, env, rate, ch.quantity, unit, ch.t0_s)
     return order_track(
@@ -243,8 +239,8 @@ def band_envelope_signal(
         speed,
         channel=channel,
         shaft="carrier",
-        samples_per_rev=samples_per_rev,
-        max_order=max_order,
+        samples_per_rev=grid[0],
+        max_order=grid[1],
         train=train,
         anti_alias=True,
     )

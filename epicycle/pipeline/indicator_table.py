@@ -68,6 +68,8 @@ from epicycle.pipeline.band_envelope import (
     band_evidence_db,
     band_windows,
     envelope_grid,
+    resonance_band_hz,
+    select_band,
 )
 from epicycle.pipeline.generic import generic_table
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
@@ -109,6 +111,7 @@ class PlanetaryContext:
     samples_per_tooth: int
     config_sensor_angle_deg: float | None
     settings: tsa.SeparationSettings
+    top_carrier_hz: float | None = None
 
     @classmethod
     def from_config(
@@ -125,6 +128,10 @@ class PlanetaryContext:
         stage = train.stage
         n = stage.n_planets
         q = n * math.ceil(SAMPLES_PER_TOOTH / n)
+        top = None
+        if cfg.operating is not None:  # the configured top speed, carrier rev/s
+            shaft = cfg.operating.shaft or stage.input
+            top = cfg.operating.rpm_max / 60.0 * abs(train.ratio("carrier", shaft))
         return cls(
             stage=stage,
             train=train,
@@ -133,6 +140,7 @@ class PlanetaryContext:
             samples_per_tooth=q,
             config_sensor_angle_deg=angle,
             settings=tsa.SeparationSettings(samples_per_tooth=q),
+            top_carrier_hz=top,
         )
 
     @property
@@ -592,21 +600,38 @@ def track_carrier(
     return ang, profile, ctx
 
 
-def track_band(rec: Recording, profile: SpeedProfile, ctx: PlanetaryContext) -> AngleSignal | None:
-    """The resonance-band envelope of ``ctx.channel`` in carrier angle, on the coarser grid
-    of :func:`.band_envelope.envelope_grid` (:mod:`.band_envelope`); ``None`` when no band
-    lies above the kept orders of :func:`track_carrier`.
+def track_band(
+    rec: Recording,
+    profile: SpeedProfile,
+    ctx: PlanetaryContext,
+    band_hz: tuple[float, float] | None = None,
+) -> tuple[AngleSignal | None, tuple[float, float] | None]:
+    """The resonance-band envelope of ``ctx.channel`` in carrier angle and its band, Hz.
+
+    On the grid of :func:`.band_envelope.envelope_grid`; the band above the kept orders of
+    :func:`track_carrier` (at the ``[operating]`` top speed when configured) most impulsive
+    in ``rec`` (:func:`.band_envelope.select_band`) unless ``band_hz`` is given (a stream's
+    band, chosen on its first segment). ``(None, None)`` when no band lies above the kept
+    orders.
     """
+    ch = rec[ctx.channel]
+    if band_hz is None:
+        above = resonance_band_hz(
+            profile,
+            ch.fs_hz,
+            max_order=ctx.max_order,
+            train=ctx.train,
+            top_carrier_hz=ctx.top_carrier_hz,
+        )
+        if above is None or ch.gaps:
+            return None, None
+        band_hz = select_band(np.asarray(ch.samples), ch.fs_hz, above[0])
     q, top = envelope_grid(ctx.mesh, ctx.stage.n_planets)
-    return band_envelope_signal(
-        rec,
-        profile,
-        channel=ctx.channel,
-        samples_per_rev=ctx.mesh * q,
-        max_order=top,
-        train=ctx.train,
-        kept_band=ctx.max_order,
-    )
+    env = band_envelope_signal(
+        rec, profile, channel=ctx.channel, grid=(ctx.mesh * q, top), train=ctx.train,
+        band_hz=band_hz,
+    )  # fmt: skip
+    return env, band_hz
 
 
 def report_shaft(cfg: GearboxConfig, profile: SpeedProfile) -> str:
@@ -735,7 +760,7 @@ def _part_rows(
     shaft = report_shaft(cfg, profile)
     torque = torque_channel(rec)
     wins = carrier_windows(ang, window_revs)
-    bands = band_windows(track_band(rec, profile, ctx), wins, window_revs)
+    bands = band_windows(track_band(rec, profile, ctx)[0], wins, window_revs)
     spans = [window_span_s(win) for win in wins]
     rows = window_rows(
         wins,

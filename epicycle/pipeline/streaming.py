@@ -42,6 +42,7 @@ from epicycle.config import GearboxConfig
 from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.pipeline import generic
+from epicycle.pipeline.band_envelope import envelope_grid
 from epicycle.pipeline.generic import GenericSettings
 
 # named imports: the package attribute ``epicycle.pipeline.indicators`` is the function
@@ -142,8 +143,9 @@ class StreamState:
     ``buffers``: raw samples still needed; ``segment``: next time segment to track;
     ``anchor``: (time, absolute angle of the tacho shaft) at the end of the last tracked
     segment; ``angle_*``: carrier-angle samples not yet consumed, the first at global sample
-    index ``angle_start_index``; ``band_samples``: the resonance-band envelope on the same
-    samples (:mod:`.band_envelope`; NaN where a segment had none); ``next_window_rev``: first
+    index ``angle_start_index``; ``band_*``: the same for the resonance-band envelope on its
+    own carrier grid (:mod:`.band_envelope`; empty where a segment had none), ``band_hz`` its
+    band, chosen on the first segment; ``next_window_rev``: first
     revolution of the next window; ``qualities``: (t_start, t_end, speed quality) of recent
     segments; ``indicator``: running NA4/NB4 baselines and the sensor angle.
     """
@@ -155,6 +157,9 @@ class StreamState:
     angle_samples: FloatArray = field(default_factory=lambda: np.zeros(0))
     angle_times: FloatArray = field(default_factory=lambda: np.zeros(0))
     band_samples: FloatArray = field(default_factory=lambda: np.zeros(0))
+    band_times: FloatArray = field(default_factory=lambda: np.zeros(0))
+    band_start_index: int = 0
+    band_hz: tuple[float, float] | None = None
     angle_start_index: int = 0
     next_window_rev: int | None = None
     qualities: list[tuple[float, float, float]] = field(default_factory=list)
@@ -169,7 +174,10 @@ class StreamState:
             "anchor": None if self.anchor is None else list(self.anchor),
             "angle_samples": self.angle_samples.tolist(),
             "angle_times": self.angle_times.tolist(),
-            "band_samples": [None if np.isnan(v) else float(v) for v in self.band_samples],
+            "band_samples": self.band_samples.tolist(),
+            "band_times": self.band_times.tolist(),
+            "band_start_index": self.band_start_index,
+            "band_hz": None if self.band_hz is None else list(self.band_hz),
             "angle_start_index": self.angle_start_index,
             "next_window_rev": self.next_window_rev,
             "qualities": [list(q) for q in self.qualities],
@@ -180,17 +188,18 @@ class StreamState:
     def from_dict(cls, d: dict[str, Any]) -> StreamState:
         """Rebuild from :meth:`to_dict` output."""
         anchor = d["anchor"]
-        angles = np.asarray(d["angle_samples"], dtype=np.float64)
-        # a state saved before the envelope existed: no envelope for its pending samples
-        band = d.get("band_samples", [None] * angles.size)
         return cls(
             buffers={k: ChannelBuffer.from_dict(v) for k, v in d["buffers"].items()},
             stream_t0_s=d["stream_t0_s"],
             segment=int(d["segment"]),
             anchor=None if anchor is None else (float(anchor[0]), float(anchor[1])),
-            angle_samples=angles,
+            angle_samples=np.asarray(d["angle_samples"], dtype=np.float64),
             angle_times=np.asarray(d["angle_times"], dtype=np.float64),
-            band_samples=np.array([np.nan if v is None else v for v in band], dtype=np.float64),
+            # a state saved before the envelope existed has none pending
+            band_samples=np.asarray(d.get("band_samples", []), dtype=np.float64),
+            band_times=np.asarray(d.get("band_times", []), dtype=np.float64),
+            band_start_index=int(d.get("band_start_index", 0)),
+            band_hz=None if d.get("band_hz") is None else (d["band_hz"][0], d["band_hz"][1]),
             angle_start_index=int(d["angle_start_index"]),
             next_window_rev=d["next_window_rev"],
             qualities=[(float(a), float(b), float(c)) for a, b, c in d["qualities"]],
@@ -368,12 +377,12 @@ class IndicatorStream:
             log.warning("stream segment %.1f–%.1f s skipped: %s", core_lo, core_hi, err)
             self._restart()
             return
-        band = track_band(rec, profile, ctx)
-        if band is not None and band.samples.size != ang.samples.size:
-            band = None
+        band, band_hz = track_band(rec, profile, ctx, self.state.band_hz)
+        self.state.band_hz = band_hz
         self.state.anchor = (core_hi, float(profile.angle_at(core_hi)))
         self.state.qualities.append((core_lo, core_hi, float(profile.quality)))
-        self._keep_angle(ang, core_hi, final, band)
+        self._keep_angle(ang, core_hi, final)
+        self._keep_band(band, core_hi, final)
 
     def _absolute(self, profile: SpeedProfile) -> SpeedProfile:
         """The segment profile shifted onto the stream's absolute angle."""
@@ -401,11 +410,54 @@ class IndicatorStream:
         st.angle_samples = np.zeros(0)
         st.angle_times = np.zeros(0)
         st.band_samples = np.zeros(0)
+        st.band_times = np.zeros(0)
         st.next_window_rev = None
 
-    def _keep_angle(
-        self, ang: AngleSignal, core_hi: float, final: bool, band: AngleSignal | None = None
-    ) -> None:
+    def _keep_band(self, band: AngleSignal | None, core_hi: float, final: bool) -> None:
+        """Append the segment's envelope samples; a segment without one, or a jump in its
+        sample index, restarts the envelope buffer (windows it does not cover get none).
+        """
+        st = self.state
+        if band is None:
+            st.band_samples, st.band_times = np.zeros(0), np.zeros(0)
+            return
+        idx = round(band.start_rev) * band.samples_per_rev + np.arange(band.samples.size)
+        expected = st.band_start_index + st.band_samples.size
+        keep = idx >= expected if st.band_samples.size else np.ones(idx.size, dtype=bool)
+        if not final:
+            keep &= band.times_s < core_hi
+        if not keep.any():
+            return
+        first = int(idx[keep][0])
+        if st.band_samples.size == 0 or first != expected:
+            st.band_start_index = first
+            st.band_samples, st.band_times = band.samples[keep], band.times_s[keep]
+            return
+        st.band_samples = np.concatenate((st.band_samples, band.samples[keep]))
+        st.band_times = np.concatenate((st.band_times, band.times_s[keep]))
+
+    def _band_window(self, first_rev: int) -> AngleSignal | None:
+        """The envelope of the window starting at ``first_rev`` when buffered, else None."""
+        st = self.state
+        ctx = self._context()
+        spr = ctx.mesh * envelope_grid(ctx.mesh, ctx.stage.n_planets)[0]
+        a = first_rev * spr - st.band_start_index
+        b = a + self.settings.window_revs * spr
+        if a < 0 or b > st.band_samples.size:
+            return None
+        return AngleSignal(
+            st.band_samples[a:b], "carrier", spr, st.band_times[a:b], float(first_rev), ctx.channel
+        )
+
+    def _drop_band(self, first_rev: int) -> None:
+        st = self.state
+        ctx = self._context()
+        spr = ctx.mesh * envelope_grid(ctx.mesh, ctx.stage.n_planets)[0]
+        drop = min(st.band_samples.size, max(0, first_rev * spr - st.band_start_index))
+        st.band_samples, st.band_times = st.band_samples[drop:], st.band_times[drop:]
+        st.band_start_index += drop
+
+    def _keep_angle(self, ang: AngleSignal, core_hi: float, final: bool) -> None:
         st = self.state
         spr = ang.samples_per_rev
         idx = round(ang.start_rev) * spr + np.arange(ang.samples.size)
@@ -425,12 +477,10 @@ class IndicatorStream:
                 "stream: carrier-angle samples %d…%d missing; windows restart", expected, first
             )
             self._restart()
-            self._keep_angle(ang, core_hi, final, band)
+            self._keep_angle(ang, core_hi, final)
             return
         st.angle_samples = np.concatenate((st.angle_samples, ang.samples[keep]))
         st.angle_times = np.concatenate((st.angle_times, ang.times_s[keep]))
-        env = np.full(int(keep.sum()), np.nan) if band is None else band.samples[keep]
-        st.band_samples = np.concatenate((st.band_samples, env))
 
     # ------------------------------------------------------------------ windows
 
@@ -454,16 +504,12 @@ class IndicatorStream:
                 ctx.channel,
                 st.buffers[ctx.channel].unit,
             )
-            env = st.band_samples[a:b]
-            band = None
-            if env.size == win.samples.size and np.all(np.isfinite(env)):
-                band = AngleSignal(env, "carrier", spr, win.times_s, win.start_rev, ctx.channel)
-            rows.append(self._row(win, band))
+            rows.append(self._row(win, self._band_window(st.next_window_rev)))
             st.next_window_rev += hop
             drop = max(0, st.next_window_rev * spr - st.angle_start_index)
             st.angle_samples = st.angle_samples[drop:]
             st.angle_times = st.angle_times[drop:]
-            st.band_samples = st.band_samples[drop:]
+            self._drop_band(st.next_window_rev)
             st.angle_start_index += drop
         return rows
 

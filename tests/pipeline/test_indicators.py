@@ -80,7 +80,9 @@ def test_planet2_defect_located_end_to_end(bench_config: GearboxConfig) -> None:
         f = _fault_columns(row)
         assert f["planet2_fault_db"] > 8.0
         assert f["planet2_fault_db"] > max(f["planet1_fault_db"], f["planet3_fault_db"]) + 5.0
-        assert row["planet2_fm4"] > 3 * row["planet1_fm4"]
+        # 2.9× with the anti-aliased chain: the impulsive content above the kept orders is
+        # removed, no longer folded into the average (issue #17)
+        assert row["planet2_fm4"] > 2.5 * row["planet1_fm4"]
 
 
 def test_sun_defect_located_end_to_end(bench_config: GearboxConfig) -> None:

@@ -144,6 +144,10 @@ def _reference_table(
 
 
 def _assert_tables_equal(fast: pd.DataFrame, slow: pd.DataFrame) -> None:
+    # the resonance-band envelope columns are per window, not batched (no reference here;
+    # test_streaming checks them against the stream)
+    fast = fast.drop(columns=[c for c in fast.columns if c.endswith("_band_db")])
+    slow = slow.drop(columns=[c for c in slow.columns if c.endswith("_band_db")])
     assert list(fast.columns) == list(slow.columns)
     assert len(fast) == len(slow)
     for col in fast.columns:

@@ -54,7 +54,11 @@ def test_matches_batch_table(recording, bench_config, one_block) -> None:
     for col in batch.columns:
         if col in skip or col == "regime":
             continue
-        np.testing.assert_allclose(one_block[col], batch[col], rtol=1e-4, atol=1e-6, err_msg=col)
+        # the envelope comes from each segment's own FFT (same band, edges within a bin and
+        # the brick-wall's tails cut at the margins): noise-level dB agree to hundredths
+        atol = 0.1 if col.endswith("_band_db") else 1e-6
+        np.testing.assert_allclose(one_block[col], batch[col], rtol=1e-4, atol=atol, err_msg=col)
+    assert batch.filter(like="_band_db").notna().all().all()
     assert (one_block["regime"] == batch["regime"]).all()
 
 
