@@ -613,6 +613,22 @@ def track_band(
     in ``rec`` (:func:`.band_envelope.select_band`) unless ``band_hz`` is given (a stream's
     band, chosen on its first segment). ``(None, None)`` when no band lies above the kept
     orders.
+
+    Parameters
+    ----------
+    rec : Recording
+        One gap-free stretch of the recording.
+    profile : SpeedProfile
+        Its speed profile.
+    ctx : PlanetaryContext
+        The configuration context (channel, kept orders, top speed).
+    band_hz : tuple of float, optional
+        The band to demodulate, Hz (default: chosen in ``rec``).
+
+    Returns
+    -------
+    tuple
+        (envelope in carrier angle or None, the band in Hz or None).
     """
     ch = rec[ctx.channel]
     if band_hz is None:
