@@ -120,8 +120,8 @@ def order_track(
     anti_alias : bool
         Low-pass at ``max_order`` also when the sample rate cannot be lowered (default).
         ``False`` filters only where it decimates, so content above the band folds into the
-        kept orders where the angle grid samples below the time rate (kept for the planetary
-        indicator chain, see :data:`epicycle.pipeline.indicator_table.PLANETARY_ANTI_ALIAS`).
+        kept orders where the angle grid samples below the time rate (the planetary chain's
+        former behaviour, :data:`epicycle.pipeline.indicator_table.PLANETARY_ANTI_ALIAS`).
 
     Returns
     -------
