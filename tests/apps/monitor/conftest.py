@@ -24,9 +24,11 @@ def streams_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def rules_file(streams_dir: Path) -> Path:
     # literal levels in dB of planet fault evidence: healthy windows of this simulator read
-    # -2…+1 dB (seed 0), a study-size spall 10–13 dB; the tests run other seeds
+    # -2…+2 dB (seed 0); with the anti-aliased chain (issue #17) a study-size planet-3 spall
+    # reads 19–20 dB and spreads up to 5.3 dB onto its neighbours' windowed averages (12.6–13
+    # and 1–2 dB when the kHz band was folded in); the tests run other seeds
     path = streams_dir / "rules.toml"
-    path.write_text(RULES_TOML.format(alert=4.0, alert_off=2.0, alarm=8.0, alarm_off=5.0))
+    path.write_text(RULES_TOML.format(alert=7.0, alert_off=5.0, alarm=10.0, alarm_off=8.0))
     return path
 
 

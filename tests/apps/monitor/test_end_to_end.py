@@ -26,8 +26,8 @@ def test_faulty_run_raises_the_alarm_on_planet_3(faulty_mcap, rules_file, tmp_pa
         3,
         "planet3_fault_db",
     )
-    assert alarm["value"] >= 8.0
-    assert alarm["threshold"] == 8.0
+    assert alarm["value"] >= 10.0
+    assert alarm["threshold"] == 10.0  # the literal alarm level of conftest.rules_file
     # persistence k=2 of n=3: the second window wholly after the fault onset at the latest
     first_faulty = int(FAULT_FROM_S // WINDOW_S) + 1
     assert alarm["window_index"] <= first_faulty + 1

@@ -182,7 +182,7 @@ def test_bypass_end_to_end_from_the_rules_file_and_the_cli(
     checkpoint) and raises the alarm the rule computed while bypassed."""
     rules = tmp_path / "rules.toml"
     rules.write_text(
-        RULES_TOML.format(alert=4.0, alert_off=2.0, alarm=8.0, alarm_off=5.0)
+        RULES_TOML.format(alert=7.0, alert_off=5.0, alarm=10.0, alarm_off=8.0)
         + '\n[bypass]\nplanet3 = "accelerometer cable repair"\n'
     )
     assert load_rules(rules).bypass
