@@ -277,7 +277,9 @@ class NormalInverseGamma:
     def predictive_sf(self, y: ArrayLike) -> NDArray[np.float64]:
         """Predictive exceedance probability of transformed values."""
         z = (np.asarray(y, dtype=np.float64) - self.mu) / self.predictive_scale
-        return np.asarray(stats.t.sf(z, self.dof), dtype=np.float64)
+        # stats.t.sf's own kernel, without its argument checks (a tenth of its time; the
+        # judging evaluates it for every column, bin and health indicator of a table)
+        return np.asarray(special.stdtr(self.dof, -z), dtype=np.float64)
 
     def quantile_interval(
         self, p: float, level: float = 0.9, n_draws: int = 4000, seed: int = 0

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from numpy.testing import assert_allclose
 from scipy import stats
 
 from epicycle.rules.baseline import Baseline, build_baseline
@@ -123,3 +124,28 @@ def test_identify_by_own_evidence_margin() -> None:
     assert identify(ev) == ("planet", 1)
     assert identify([ev[0], ev[3]]) == ("planet", 2)  # without rivals: the raised group
     assert identify([ev[1], ev[2]]) == ("none", None)  # nothing raised, nothing named
+
+
+def test_exceedance_z_missing_nan_and_text_columns() -> None:
+    """One pass over the columns keeps the per-column meaning: a column the table lacks and
+    a NaN cell give NaN, a text column is read as numbers where it parses."""
+    rng = np.random.default_rng(7)
+    base = build_baseline(_correlated(rng, 500, 2, 0.5), rules=_rules("max"))
+    fresh = _correlated(rng, 3, 2, 0.5)
+    ref = base.exceedance_z(fresh, ["sun_0", "sun_1"])
+    text = fresh.assign(sun_1=[str(v) for v in fresh["sun_1"]])
+    text.loc[1, "sun_1"] = "n/a"
+    z = base.exceedance_z(text, ["sun_1", "sun_0"])
+    assert z[:, 1] == pytest.approx(ref[:, 0], rel=1e-12)
+    assert z[[0, 2], 0] == pytest.approx(ref[[0, 2], 1], rel=1e-12)
+    assert np.isnan(z[1, 0])
+    assert np.isnan(base.exceedance_z(fresh.drop(columns="sun_0"), ["sun_0"])).all()
+
+
+def test_predictive_sf_is_student_t_sf() -> None:
+    rng = np.random.default_rng(8)
+    base = build_baseline(_correlated(rng, 200, 1, 0.0), rules=_rules("max"))
+    nig = base.tail("sun_0").nig
+    y = np.array([-3.0, 0.0, 0.7, 4.0, 40.0, np.nan])
+    want = stats.t.sf((y - nig.mu) / nig.predictive_scale, nig.dof)
+    assert_allclose(nig.predictive_sf(y), want, rtol=1e-12, equal_nan=True)

@@ -169,8 +169,9 @@ class Bins(_Doc):
 
     def keys_of(self, table: pd.DataFrame) -> NDArray[np.str_]:
         """Bin key of every row (``rpm_mean``, ``load_nm`` columns; missing → ``all``)."""
-        i = _edge_indices(self.rpm_edges, _column(table, "rpm_mean"))
-        j = _edge_indices(self.load_edges, _column(table, "load_nm"))
+        rpm, load = _columns(table, ("rpm_mean", "load_nm")).T
+        i = _edge_indices(self.rpm_edges, rpm)
+        j = _edge_indices(self.load_edges, load)
         keys = np.char.add(np.char.add("s", i.astype(str)), np.char.add("_l", j.astype(str)))
         return np.where((i < 0) | (j < 0), ALL, keys)
 
@@ -196,7 +197,18 @@ def _edge_indices(edges: Sequence[float], values: NDArray[np.float64]) -> NDArra
 def _column(table: pd.DataFrame, name: str) -> NDArray[np.float64]:
     if name not in table:
         return np.full(len(table), np.nan)
-    return pd.to_numeric(table[name], errors="coerce").to_numpy(dtype=np.float64)
+    col = table[name]
+    if pd.api.types.is_numeric_dtype(col.dtype):  # to_numeric would cost twice the access
+        return col.to_numpy(dtype=np.float64, na_value=np.nan)
+    return pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
+
+
+def _columns(table: pd.DataFrame, names: Sequence[str]) -> NDArray[np.float64]:
+    """:func:`_column` of every name, rows × names."""
+    out = np.full((len(table), len(names)), np.nan)
+    for j, name in enumerate(names):
+        out[:, j] = _column(table, name)
+    return out
 
 
 class DefectDoc(_Doc):
@@ -376,14 +388,15 @@ class Baseline(_Doc):
         (:func:`~epicycle.rules.fusion.probit_score`).
         """
         keys = self.bins.keys_of(table)
-        prepared = self.prepare(table)
-        out = np.full((len(table), len(names)), np.nan)
-        for j, name in enumerate(names):
-            x = _column(prepared, name)
-            for key in np.unique(keys):
-                rows = (keys == key) & np.isfinite(x)
-                if rows.any():
-                    out[rows, j] = probit_score(self.tail(name, str(key)).pfa_at(x[rows]))
+        values = _columns(self.prepare(table), names)  # one pass over the columns
+        finite = np.isfinite(values)
+        out = np.full(values.shape, np.nan)
+        for key in np.unique(keys):
+            in_bin = keys == key
+            for j in np.flatnonzero(finite[in_bin].any(axis=0)):
+                rows = in_bin & finite[:, j]
+                tail = self.tail(names[j], str(key))
+                out[rows, j] = probit_score(tail.pfa_at(values[rows, j]))
         return out
 
     def health_indicator(self, table: pd.DataFrame, key: str) -> NDArray[np.float64]:
