@@ -72,6 +72,7 @@ from epicycle.pipeline.band_envelope import (
     select_band,
 )
 from epicycle.pipeline.generic import generic_table
+from epicycle.pipeline.line_removal import remove_discrete_lines
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.trace import IndicatorTrace, JudgedAverages
 from epicycle.pipeline.tsa import averages as tsa
@@ -96,6 +97,10 @@ SAMPLES_PER_TOOTH = 12
 #: (``*_band_db``, :mod:`.band_envelope`). Off, the LPM's planet evidence leant on that band
 #: folded into the fault orders.
 PLANETARY_ANTI_ALIAS = True
+#: Cancel narrow lines fixed in Hz (line-frequency pickup and the like) in the carrier-angle
+#: signal before the averages (:mod:`.line_removal`; issue #17): over a record of seconds
+#: they leak into the low sun orders and the mesh sidebands the fault evidence reads.
+REMOVE_DISCRETE_LINES = True
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
 
@@ -597,6 +602,8 @@ def track_carrier(
         train=ctx.train,
         anti_alias=PLANETARY_ANTI_ALIAS,
     )
+    if REMOVE_DISCRETE_LINES:
+        ang = remove_discrete_lines(rec[channel], ang)[0]
     return ang, profile, ctx
 
 

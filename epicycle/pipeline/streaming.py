@@ -48,6 +48,7 @@ from epicycle.pipeline.generic import GenericSettings
 # named imports: the package attribute ``epicycle.pipeline.indicators`` is the function
 from epicycle.pipeline.indicator_table import (
     PLANETARY_ANTI_ALIAS,
+    REMOVE_DISCRETE_LINES,
     IndicatorState,
     PlanetaryContext,
     default_report_shaft,
@@ -56,6 +57,7 @@ from epicycle.pipeline.indicator_table import (
     window_row,
     window_span_s,
 )
+from epicycle.pipeline.line_removal import remove_discrete_lines
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -373,6 +375,8 @@ class IndicatorStream:
                 train=ctx.train,
                 anti_alias=PLANETARY_ANTI_ALIAS,
             )
+            if REMOVE_DISCRETE_LINES:
+                ang = remove_discrete_lines(rec[ctx.channel], ang)[0]
         except SignalError as err:
             log.warning("stream segment %.1f–%.1f s skipped: %s", core_lo, core_hi, err)
             self._restart()
