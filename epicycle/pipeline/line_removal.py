@@ -16,14 +16,15 @@ order, is fixed:
    block medians), up to the highest frequency the tracked orders hold.
 2. **Fixed in Hz, or an order?** (:func:`classify`): when the shaft speed varies over the
    record by enough for an order line at that frequency to spread over
-   :data:`MIN_SPREAD_BINS` bins, a line is one whose energy stays concentrated in Hz
-   (±:data:`CORE_BINS` bins) but not in orders (the same bins of the order spectrum of the
-   tracked signal): an order line is sharp in orders and smeared in Hz, a fixed line the
-   reverse. When the speed is too steady to tell, the candidate is kept: a planetary
-   gearbox's orders form a dense lattice (combinations of the carrier, sun and planet orders:
-   steps of 1/48 carrier order for 16/24/65, finer than a 12 s record resolves; a planet
-   spall's mesh sidebands span a dozen planet orders), so "at no kinematic order" cannot be
-   decided and an order line must never be notched.
+   :data:`MIN_SPREAD_BINS` bins (and by at least :data:`MIN_SPEED_SPREAD`), a line is one
+   whose energy stays concentrated in its Hz peak (±1 bin) but clearly less in its order
+   peak (the same test in the order spectrum of the tracked signal): an order line is sharp
+   in orders and smeared in Hz, a fixed line the reverse. When the speed is too steady to
+   tell, the candidate is kept: a planetary gearbox's orders form a dense lattice
+   (combinations of the carrier, sun and planet orders: steps of 1/48 carrier order for
+   16/24/65, finer than a 12 s record resolves; a planet spall's mesh sidebands span a dozen
+   planet orders), so "at no kinematic order" cannot be decided and an order line must
+   never be notched.
 3. **Cancellation** (:func:`cancel_lines`): each line is a sinusoid at its fixed frequency
    with a slowly varying complex amplitude (Legendre polynomials of degree
    :data:`AMPLITUDE_DEGREE` in time, which also absorbs a frequency error of a fraction of a
@@ -54,14 +55,18 @@ PROMINENCE_DB = 15.0
 FLOOR_BLOCK_BINS = 64
 #: Half-width of a line's core in the spectrum, bins (the Hann main lobe is ±2 bins).
 CORE_BINS = 2
-#: An order line must spread over at least this many bins for the Hz/order test to apply.
-MIN_SPREAD_BINS = 2
+#: An order line must spread over at least this many bins for the Hz/order test to apply …
+MIN_SPREAD_BINS = 1
+#: … and the shaft speed must change by at least this fraction over the record: a tracked
+#: speed wobbles by ~1e-4 from tacho timing alone, which smears orders without any real speed
+#: change, and at a truly constant speed a line fixed in Hz is an order line (undecidable).
+MIN_SPEED_SPREAD = 1e-3
 #: Widest neighbourhood the concentrations are read over, bins.
 MAX_SPREAD_BINS = 40
-#: A fixed line holds at least this share of its neighbourhood's energy in its Hz core …
-MIN_HZ_CONCENTRATION = 0.5
-#: … and at least this factor more than the same bins hold in orders.
-CONCENTRATION_RATIO = 2.0
+#: A fixed line holds at least this share of its neighbourhood's energy in its Hz peak …
+MIN_HZ_CONCENTRATION = 0.85
+#: … and at least this share more than its order peak holds.
+MIN_CONCENTRATION_GAIN = 0.15
 #: Most lines cancelled per record (the most prominent first).
 MAX_LINES = 24
 #: Degree of the polynomial amplitude of each cancelled line.
@@ -111,17 +116,22 @@ def _spectrum(x: FloatArray, top: float = 1.0) -> FloatArray:
 
 
 def _concentration(power: FloatArray, floor: FloatArray, k: float, spread: int) -> float:
-    """Share of the floor-corrected energy of bins k ± (CORE + spread) in k ± CORE."""
+    """Share of the excess energy of bins k ± (1 + spread) that lies in the peak's ±1 bins.
+
+    The peak is the largest bin within ±1 of ``k``; the excess is the power over the floor's
+    mean (median/ln 2: single-transform bins are exponential), not clipped, so noise adds no
+    bias; ±1 bin holds ≥ 96 % of a steady tone under a Hann window.
+    """
     i = round(k)
-    lo, hi = max(0, i - CORE_BINS - spread), min(power.size, i + CORE_BINS + spread + 1)
-    if hi - lo < 1:
+    if not 1 <= i < power.size - 1:
         return 0.0
-    excess = np.maximum(power[lo:hi] - floor[lo:hi], 0.0)
+    i = i - 1 + int(np.argmax(power[i - 1 : i + 2]))
+    lo, hi = max(0, i - 1 - spread), min(power.size, i + spread + 2)
+    excess = power[lo:hi] - floor[lo:hi] / math.log(2.0)
     total = float(excess.sum())
     if not total > 0:
         return 0.0
-    core = excess[max(0, i - CORE_BINS - lo) : i + CORE_BINS + 1 - lo]
-    return float(core.sum()) / total
+    return float(np.clip(excess[max(0, i - 1 - lo) : i + 2 - lo].sum() / total, 0.0, 1.0))
 
 
 def line_candidates(
@@ -212,8 +222,10 @@ def classify(ch: Channel, ang: AngleSignal) -> tuple[list[DiscreteLine], FloatAr
         c_hz = _concentration(p_hz, f_hz, f0 / df, width)
         c_ord = _concentration(p_ord, f_ord, f0 / mean_hz / d_ord, width)
         # too steady a speed to tell: kept (it may be one of the dense lattice of orders)
-        fixed = bins >= MIN_SPREAD_BINS and (
-            c_hz >= MIN_HZ_CONCENTRATION and c_hz >= CONCENTRATION_RATIO * c_ord
+        fixed = (
+            bins >= MIN_SPREAD_BINS
+            and spread >= MIN_SPEED_SPREAD
+            and (c_hz >= MIN_HZ_CONCENTRATION and c_hz - c_ord >= MIN_CONCENTRATION_GAIN)
         )
         lines.append(DiscreteLine(f0, prom, c_hz, c_ord, fixed))
     return lines, x
@@ -242,17 +254,17 @@ def cancel_lines(ang: AngleSignal, frequencies_hz: Sequence[float]) -> AngleSign
     for f in frequencies_hz:
         phase = 2.0 * np.pi * f * (t - t[0])
         cols += [legendre * np.cos(phase)[:, None], legendre * np.sin(phase)[:, None]]
-    design = np.hstack(cols)
+    # the mean is fitted with the lines (so that it does not leak into them) and kept
+    design = np.hstack([np.ones((t.size, 1)), *cols])
     y = np.asarray(ang.samples, dtype=np.float64)
-    r = y - y.mean()
     try:  # normal equations: a dozen columns of well-separated sinusoids are well conditioned
         with warnings.catch_warnings():
             warnings.simplefilter("error", linalg.LinAlgWarning)
-            coef = linalg.solve(design.T @ design, design.T @ r, assume_a="pos", check_finite=False)
+            coef = linalg.solve(design.T @ design, design.T @ y, assume_a="pos", check_finite=False)
     except (linalg.LinAlgError, linalg.LinAlgWarning, ValueError):
-        coef = linalg.lstsq(design, r, check_finite=False)[0]
+        coef = linalg.lstsq(design, y, check_finite=False)[0]
     return AngleSignal(
-        samples=y - design @ coef,
+        samples=y - design[:, 1:] @ coef[1:],
         shaft=ang.shaft,
         samples_per_rev=ang.samples_per_rev,
         times_s=ang.times_s,
