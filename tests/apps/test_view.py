@@ -306,9 +306,29 @@ def _noisy_csv(path: Path, noise: float, seed: int) -> Path:
     return path
 
 
+def _ring_spall_csv(path: Path, seed: int) -> Path:
+    """The bench run with a ring spall: a localised defect fixed on the ring, struck by each
+    of the 3 planets once per carrier revolution (a short pulse every third of a revolution,
+    so lines at every multiple of 3 carrier orders), plus the commissioning runs' noise."""
+    from epicycle.acquisition import write
+    from epicycle.core import Recording
+    from tests.apps.test_orders_cmd import _bench_recording
+    from tests.pipeline.speed import run_up
+
+    rec = _bench_recording(6.0)
+    acc = rec["acc_ring"]
+    theta = run_up(2.0, 3.0, 6.0)(np.arange(acc.n_samples) / acc.fs_hz)
+    phase = np.mod(3.0 * theta, 1.0) - 0.5  # a planet passes the defect at phase 0
+    spall = 1.5 * np.exp(-0.5 * (phase / 0.01) ** 2)
+    rng = np.random.default_rng(seed)
+    faulty = acc.with_samples(acc.samples + spall + rng.normal(0.0, 0.3, acc.n_samples))
+    write(Recording([rec["tacho"], faulty], source=path.name), path)
+    return path
+
+
 def commissioned(folder: Path) -> tuple[Path, Path]:
-    """A baseline (2-revolution windows) of three quiet bench runs, and a machine five times
-    noisier than its commissioning runs."""
+    """A baseline (2-revolution windows) of three quiet bench runs, and the same machine with
+    a ring spall (:func:`_ring_spall_csv`)."""
     healthy = [str(_noisy_csv(folder / f"h{s}.csv", 0.3, s)) for s in range(3)]
     base_path = folder / "base.json"
     built = subprocess.run(
@@ -323,7 +343,7 @@ def commissioned(folder: Path) -> tuple[Path, Path]:
         check=False,
     )
     assert built.returncode == 0, built.stderr
-    return base_path, _noisy_csv(folder / "faulty.csv", 1.5, 9)
+    return base_path, _ring_spall_csv(folder / "faulty.csv", 9)
 
 
 def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
@@ -373,7 +393,7 @@ def test_baseline_limits_and_events_read_back(tmp_path: Path) -> None:
         name = "hi:" + path.removeprefix("/indicators/hi_")
         np.testing.assert_allclose(values[path + "/alert"], base.level(name, "alert"))
         np.testing.assert_allclose(values[path + "/alarm"], base.level(name, "alarm"))
-    # the noisier machine is above the alarm level of at least one of them
+    # the spalled ring is above the alarm level of at least one of them
     assert any(
         np.nanmax(values[p]) > base.level("hi:" + p.removeprefix("/indicators/hi_"), "alarm")
         for p in his
