@@ -34,17 +34,15 @@ order, is fixed:
 
 from __future__ import annotations
 
-import functools
 import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import fft as sp_fft
 from scipy import linalg
-from scipy.fft import next_fast_len
+from scipy.fft import prev_fast_len
 
 from epicycle.core import AngleSignal, Channel, FloatArray
 
@@ -98,21 +96,24 @@ def _floor(power: FloatArray) -> FloatArray:
     return np.interp(np.arange(n), centres, med)
 
 
-@functools.lru_cache(maxsize=8)
-def _hann(n: int) -> NDArray[np.float32]:
-    return np.hanning(n).astype(np.float32)
-
-
 def _spectrum(x: FloatArray, top: float = 1.0) -> FloatArray:
-    """|rfft|² of ``x`` with a Hann window (zero-mean), bins below ``top`` of Nyquist.
+    """|rfft|² of ``x`` (its first fast-FFT length of samples) with a periodic Hann window,
+    bins below ``top`` of Nyquist.
 
-    Single precision: its rounding floor (≈ −140 dB) lies far below any line it is to find.
+    The window is applied in the frequency domain (−¼, ½, −¼ over neighbouring bins: the
+    transform of the periodic Hann window), only on the bins kept. Single precision: its
+    rounding floor (≈ −140 dB) lies far below any line it is to find.
     """
-    y = np.asarray(x, dtype=np.float32)
-    y = (y - np.float32(np.mean(y))) * _hann(y.size)
-    spec = sp_fft.rfft(y, next_fast_len(y.size))
-    keep = spec[: min(spec.size, math.ceil(top * spec.size) + MAX_SPREAD_BINS + 8)]
-    return np.asarray(keep.real**2 + keep.imag**2, dtype=np.float64)
+    n = prev_fast_len(x.size, real=True)
+    y = np.asarray(x[:n], dtype=np.float32)
+    spec = sp_fft.rfft(y - np.float32(np.mean(y)))
+    keep = min(spec.size - 1, math.ceil(top * spec.size) + MAX_SPREAD_BINS + 8)
+    if keep < 2:
+        return np.abs(spec) ** 2
+    win = 0.5 * spec[:keep] - 0.25 * spec[1 : keep + 1]
+    win[1:] -= 0.25 * spec[: keep - 1]
+    win[0] -= 0.25 * np.conj(spec[1])  # the bin at −1 of a real signal
+    return np.asarray(win.real**2 + win.imag**2, dtype=np.float64)
 
 
 def _concentration(power: FloatArray, floor: FloatArray, k: float, spread: int) -> float:
@@ -205,12 +206,12 @@ def classify(ch: Channel, ang: AngleSignal) -> tuple[list[DiscreteLine], FloatAr
     spread = float((speed.max() - speed.min()) / mean_hz)
     top_hz = min(0.45 * ang.samples_per_rev * float(speed.min()), 0.45 * ch.fs_hz)
     p_hz = _spectrum(x, 2.0 * top_hz / ch.fs_hz)
-    df = ch.fs_hz / next_fast_len(x.size)
+    df = ch.fs_hz / prev_fast_len(x.size, real=True)
     f_hz = _floor(p_hz)
     cands = line_candidates(p_hz, f_hz, df, top_hz)
     if not cands:
         return [], x
-    n_ord = next_fast_len(ang.samples.size)
+    n_ord = prev_fast_len(ang.samples.size, real=True)
     d_ord = ang.samples_per_rev / n_ord  # orders per bin
     top_order = (max(f for f, _ in cands) / mean_hz) / (ang.samples_per_rev / 2.0)
     p_ord = _spectrum(np.asarray(ang.samples), min(1.0, top_order))

@@ -134,3 +134,17 @@ def test_cancel_lines_fits_a_drifting_amplitude_exactly() -> None:
         [f],
     )
     assert np.max(np.abs(exact.samples)) < 1e-9
+
+
+def test_spectrum_is_the_hann_windowed_power_spectrum() -> None:
+    """The window applied in the frequency domain equals the periodic Hann window in time."""
+    from scipy.signal import get_window
+
+    from epicycle.pipeline.line_removal import _spectrum
+
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal(1000) + 3.0 * np.cos(2 * np.pi * 0.1234 * np.arange(1000)) + 2.0
+    y = (x - x.mean()) * get_window("hann", x.size, fftbins=True)
+    want = np.abs(np.fft.rfft(y)) ** 2
+    got = _spectrum(x)
+    np.testing.assert_allclose(got, want[: got.size], rtol=0, atol=1e-6 * want.max())
