@@ -148,3 +148,28 @@ def test_spectrum_is_the_hann_windowed_power_spectrum() -> None:
     want = np.abs(np.fft.rfft(y)) ** 2
     got = _spectrum(x)
     np.testing.assert_allclose(got, want[: got.size], rtol=0, atol=1e-6 * want.max())
+
+
+def test_batch_and_stream_read_a_run_up_as_without_pickup(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The pickup raised the ring evidence of one 8-revolution window by 6 dB and lowered the
+    sun evidence by up to 7.6 dB; removed, batch and stream (3 s segments, each cleaned on
+    its own) read both within 0.5 dB of the record without pickup."""
+    from epicycle.pipeline import streaming as sm
+
+    cfg = load_config(CONFIGS / "cantabria_b2b.toml")
+    angle = run_up(2.5, 4.9, DURATION_S)
+    quiet = _record(angle, [])
+    pickup = _record(angle, [(50.0, 0.3), (150.0, 0.2)])
+    settings = sm.StreamSettings(window_revs=8, segment_s=3.0, margin_s=0.75)
+    cols = ["ring_fault_db", "sun_fault_db"]
+    want = it.indicators(quiet, cfg, window_revs=8)[cols].to_numpy()
+    batch = it.indicators(pickup, cfg, window_revs=8)[cols].to_numpy()
+    stream = sm.IndicatorStream(cfg, settings).run([pickup])[cols].to_numpy()
+    assert want.shape == batch.shape == stream.shape == (5, 2)
+    np.testing.assert_allclose(batch, want, atol=0.5)
+    np.testing.assert_allclose(stream, want, atol=0.5)
+    monkeypatch.setattr(it, "REMOVE_DISCRETE_LINES", False)
+    monkeypatch.setattr(sm, "REMOVE_DISCRETE_LINES", False)
+    assert np.max(np.abs(it.indicators(pickup, cfg, window_revs=8)[cols].to_numpy() - want)) > 5
