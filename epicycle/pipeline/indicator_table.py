@@ -83,6 +83,7 @@ from epicycle.pipeline.tsa.windows import (
     planet_hunting_revs,
     window_span_s,
 )
+from epicycle.threads import with_single_thread_blas
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -97,9 +98,8 @@ SAMPLES_PER_TOOTH = 12
 #: (``*_band_db``, :mod:`.band_envelope`). Off, the LPM's planet evidence leant on that band
 #: folded into the fault orders.
 PLANETARY_ANTI_ALIAS = True
-#: Cancel narrow lines fixed in Hz (line-frequency pickup and the like) in the carrier-angle
-#: signal before the averages (:mod:`.line_removal`; issue #17): over a record of seconds
-#: they leak into the low sun orders and the mesh sidebands the fault evidence reads.
+#: Cancel narrow lines fixed in Hz (line pickup) before the averages (:mod:`.line_removal`):
+#: over seconds they leak into the low sun orders and mesh sidebands the evidence reads.
 REMOVE_DISCRETE_LINES = True
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
@@ -664,6 +664,7 @@ def report_shaft(cfg: GearboxConfig, profile: SpeedProfile) -> str:
     return profile.shaft
 
 
+@with_single_thread_blas
 def indicators(
     rec: Recording,
     cfg: GearboxConfig,
