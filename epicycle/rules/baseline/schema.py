@@ -393,7 +393,7 @@ class Baseline(_Doc):
         out = np.full(values.shape, np.nan)
         for key in np.unique(keys):
             in_bin = keys == key
-            for j in np.flatnonzero(finite[in_bin].any(axis=0)):
+            for j in np.flatnonzero(finite[in_bin].any(axis=0)).tolist():
                 rows = in_bin & finite[:, j]
                 tail = self.tail(names[j], str(key))
                 out[rows, j] = probit_score(tail.pfa_at(values[rows, j]))
