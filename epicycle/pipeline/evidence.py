@@ -7,7 +7,8 @@ Separated averages (locates the component)
     energy into the orders of that average that are neither mesh harmonics nor shaft orders.
     The floor is the same set of orders in the average's ``noise_samples`` (half the
     difference of the averages of even and odd carrier revolutions, :mod:`.tsa`): a healthy,
-    noise-only average reads ≈ 0 dB whatever the noise colour. Orders where another component
+    noise-only average reads ≈ 0 dB whatever the noise colour (the local-path planet averages
+    share one floor, :func:`planet_fault_dbs`). Orders where another component
     leaks coherently are excluded: a sun tooth meets the same planet teeth every
     g = gcd(Z_s, Z_p) teeth, so sun faults appear in planet averages only at multiples of
     Z_p/g and planet faults in the sun average only at multiples of Z_s/g (McFadden 1991,
@@ -92,6 +93,39 @@ def planet_fault_db(avg: SyncAverage, stage: PlanetaryStage) -> float:
     """Fault evidence of one planet from its separated average, dB over its noise floor."""
     leak = stage.planet_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
     return average_fault_db(avg, fault_orders(avg, leak_period=leak))
+
+
+def planet_fault_dbs(avgs: list[SyncAverage], stage: PlanetaryStage) -> list[float]:
+    """Fault evidence of each planet over the planets' common noise floor, dB.
+
+    The N planet averages of one window come from the same signal and revolutions, so their
+    noise floors are equal; the floor is the median over the planets of their
+    ``noise_samples`` power at the fault orders. A planet's own half-difference also holds
+    its fault's revolution-to-revolution variation (an LPM planet spall raises it 15-50×
+    above the healthy floor in the kept orders), so dividing each planet by its own floor
+    penalises the faulty planet and can name a neighbour (issue #17). Same fault orders and
+    leak exclusion as :func:`planet_fault_db`.
+
+    Parameters
+    ----------
+    avgs : list of SyncAverage
+        The separated planet averages of one window (same teeth and samples per rev).
+    stage : PlanetaryStage
+        The planetary stage.
+
+    Returns
+    -------
+    list of float
+        dB per planet, in the order of ``avgs`` (NaN when no order or no floor).
+    """
+    if not avgs:
+        return []
+    leak = stage.planet_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+    k = fault_orders(avgs[0], leak_period=leak).astype(int)
+    if k.size == 0:
+        return [float("nan")] * len(avgs)
+    floor = float(np.median([order_power(a.noise_samples, k) for a in avgs]))
+    return [_ratio_db(order_power(a.samples, k), floor) for a in avgs]
 
 
 def sun_fault_db(avg: SyncAverage, stage: PlanetaryStage) -> float:

@@ -312,7 +312,7 @@ def _local_evidence(win: AngleSignal, ctx: PlanetaryContext, beta: float) -> dic
     if win.n_revs < planet_hunting_revs(ctx.stage):
         return dict.fromkeys(keys, float("nan"))
     local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
-    return {key: ev.planet_fault_db(avg, ctx.stage) for key, avg in zip(keys, local, strict=True)}
+    return dict(zip(keys, ev.planet_fault_dbs(local, ctx.stage), strict=True))
 
 
 def _indicator_rows(

@@ -29,13 +29,11 @@ from tests.convention import FS_HZ, LOAD_NM, REACTION_SET, SPEED_RPM, TEST_SET, 
 DURATION_S = 5.2
 
 
-#: The anti-aliased chain (issue #17): a planet-2 spall at 90° reads 6.6/5.3/1.7 dB on planets
-#: 1/2/3 in the kept band (the folded kHz band named it by 6 dB).
-_PLANET2_AT_90 = pytest.mark.xfail(strict=True, reason="planet 2 at 90° misnamed (#17)")
+#: Read over the planets' common floor (:func:`epicycle.pipeline.evidence.planet_fault_dbs`): a
+#: planet-2 spall at 90° read 6.6/5.3/1.7 dB on planets 1/2/3 over each planet's own floor,
+#: which its own revolution-to-revolution variation inflates (issue #17).
 CASES = [
-    pytest.param(beta, angles, planet, marks=_PLANET2_AT_90)
-    if (beta, planet) == (90.0, 2)
-    else (beta, angles, planet)
+    (beta, angles, planet)
     for beta, angles in ((90.0, TEST_SET), (300.0, REACTION_SET))
     for planet in (1, 2, 3)
 ]
@@ -67,7 +65,7 @@ def test_local_evidence_names_the_spalled_planet(
     )
     (win,) = carrier_windows(ang, default_window_revs(cfg))
     local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
-    db = np.array([ev.planet_fault_db(a, ctx.stage) for a in local])
+    db = np.array(ev.planet_fault_dbs(local, ctx.stage))
     others = np.delete(db, planet - 1)
     assert int(np.argmax(db)) == planet - 1, db
     assert db[planet - 1] > others.max() + 2.0, db

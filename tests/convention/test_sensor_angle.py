@@ -174,7 +174,10 @@ def test_tacho_variants_keep_the_convention(tacho: dict[str, object]) -> None:
 #: Cases where the windowed ``planet<k>_fault_db`` of the anti-aliased chain (issue #17) no
 #: longer names the spalled LPM planet: without the kHz band folded into the kept orders, the
 #: rigid-body ring motion spreads the spall over the neighbours' windows (the rules name
-#: planets by the local-path ``planet<k>_local_db``, test_local_attribution).
+#: planets by the local-path ``planet<k>_local_db``, test_local_attribution). Not a floor
+#: effect: the windowed averages' power at the fault orders itself is highest on the previous
+#: planet (spall on 1/2/3 at 90°: planet 3/1/2, by 1.3-2.1 dB), so the planets' common floor
+#: (:func:`epicycle.pipeline.evidence.planet_fault_dbs`) does not help here.
 _SPREAD = pytest.mark.xfail(strict=True, reason="rigid-ring spread in the kept band (#17)")
 ATTRIBUTION_CASES = [
     pytest.param(beta, angles, planet, marks=_SPREAD)

@@ -174,3 +174,44 @@ def test_envelope_of_am_tone() -> None:
     x = (1.0 + 0.5 * np.cos(2 * np.pi * 3 * theta)) * np.cos(2 * np.pi * 60 * theta)
     env = ev._envelope(x, spr, 30.0)
     np.testing.assert_allclose(env, 1.0 + 0.5 * np.cos(2 * np.pi * 3 * theta), atol=1e-9)
+
+
+def _planet_average(signal: np.ndarray, noise: np.ndarray) -> tsa.SyncAverage:
+    return tsa.SyncAverage(
+        "planet", signal, BENCH_STAGE.planet_teeth, 24.0, 0.0, 1.0, np.zeros(1), noise
+    )
+
+
+def test_common_planet_floor_keeps_a_noisy_fault_on_its_planet() -> None:
+    """A fault whose own half-difference is inflated still reads highest on its planet.
+
+    Planet 2 holds a fault line 10× the others' power but a noise realisation 30× theirs (the
+    fault's revolution-to-revolution variation, as the LPM spall's): divided by its own floor
+    it reads below its neighbours; over the median floor the analytic 10 dB margin is kept.
+    """
+    size = BENCH_STAGE.planet_teeth * 12
+    i = np.arange(size)
+    leak = BENCH_STAGE.planet_teeth // math.gcd(BENCH_STAGE.sun_teeth, BENCH_STAGE.planet_teeth)
+    orders = ev.fault_orders(_planet_average(np.zeros(size), np.zeros(size)), leak_period=leak)
+    k = next(int(o) for o in orders if o + 1 in orders)  # two adjacent fault orders
+    line = np.cos(2 * np.pi * k * i / size)
+    floor = 0.1 * np.cos(2 * np.pi * (k + 1) * i / size)  # noise at another fault order
+    avgs = [
+        _planet_average(line, floor),
+        _planet_average(math.sqrt(10.0) * line, math.sqrt(30.0) * floor),
+        _planet_average(line, 1.2 * floor),
+    ]
+    own = [ev.planet_fault_db(a, BENCH_STAGE) for a in avgs]
+    assert int(np.argmax(own)) != 1  # the per-planet floor misnames it
+    common = ev.planet_fault_dbs(avgs, BENCH_STAGE)
+    base = 10 * math.log10(1.0 / (1.2**2 * 0.01))  # planets 1 and 3 over the median floor
+    assert common == pytest.approx([base, base + 10.0, base], abs=1e-9)
+
+
+def test_common_planet_floor_of_noise_reads_about_zero_db() -> None:
+    _, _, planets, _ = _separated(Defects(), noise=0.5, seed=4)
+    common = ev.planet_fault_dbs(planets, BENCH_STAGE)
+    own = [ev.planet_fault_db(a, BENCH_STAGE) for a in planets]
+    assert max(abs(v) for v in common) < 3.0, common
+    # equal true floors: the median differs from each own floor only by its scatter
+    assert np.allclose(common, own, atol=2.0), (common, own)
