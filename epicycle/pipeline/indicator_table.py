@@ -28,8 +28,11 @@ Column names are stable snake_case:
 * evidence (dB over the local noise floor): ``planet<k>_fault_db``, ``sun_fault_db``,
   ``ring_fault_db``; ``planet<k>_local_db``, the same planet evidence in the local-path
   averages that the rigid-body ring motion cannot spread between planets
-  (:mod:`.local_separation`); envelope and order-spectrum lines ``sun_env_db``,
-  ``planet_env_db``, ``sun_sideband_db``, ``planet_sideband_db``;
+  (:mod:`.local_separation`); ``planet<k>_band_db``, ``sun_band_db``, ``ring_band_db``, the
+  same fault orders in the averages of the squared envelope of the band above the kept orders
+  (:mod:`.band_envelope`: where impacts ring, weighted by each planet's pass window);
+  envelope and order-spectrum lines ``sun_env_db``, ``planet_env_db``, ``sun_sideband_db``,
+  ``planet_sideband_db``;
 * ``raw_*`` statistics of the time signal; ``n_carrier_revs``, ``sensor_angle_deg``,
   ``sensor_angle_estimated_deg``, ``planet_pass_modulation``;
 * operating: ``rpm_mean``, ``rpm_min``, ``rpm_max`` (of the ``[operating]`` shaft, else the
@@ -60,7 +63,16 @@ from epicycle.kinematics import GearTrain, PlanetaryStage, classify_phasing
 from epicycle.pipeline import evidence as ev
 from epicycle.pipeline import metrics as mt
 from epicycle.pipeline.average_columns import IndicatorState, average_rows
+from epicycle.pipeline.band_envelope import (
+    band_envelope_signal,
+    band_evidence_db,
+    band_windows,
+    envelope_grid,
+    resonance_band_hz,
+    select_band,
+)
 from epicycle.pipeline.generic import generic_table
+from epicycle.pipeline.line_removal import remove_discrete_lines
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
 from epicycle.pipeline.trace import IndicatorTrace, JudgedAverages
 from epicycle.pipeline.tsa import averages as tsa
@@ -81,10 +93,14 @@ log = logging.getLogger(__name__)
 #: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
 SAMPLES_PER_TOOTH = 12
 #: Low-pass of the carrier-angle tracking where it cannot decimate (``order_track``'s
-#: ``anti_alias``). Off: on the LPM the planet evidence leans on its kHz band folded into the
-#: fault orders (band-limited, a planet-1 spall reads 22/15/28 dB on planets 1/2/3 instead of
-#: 7/5/6 dB). On once the evidence is read where impacts ring (issue #17 item 1).
-PLANETARY_ANTI_ALIAS = False
+#: ``anti_alias``): content above the kept orders is removed, never folded into them (issue
+#: #17). The band it removes, where tooth impacts ring, is read as its own evidence instead
+#: (``*_band_db``, :mod:`.band_envelope`). Off, the LPM's planet evidence leant on that band
+#: folded into the fault orders.
+PLANETARY_ANTI_ALIAS = True
+#: Cancel narrow lines fixed in Hz (line pickup) before the averages (:mod:`.line_removal`):
+#: over seconds they leak into the low sun orders and mesh sidebands the evidence reads.
+REMOVE_DISCRETE_LINES = True
 #: Healthy planet-pass sidebands per side treated as regular in the carrier TSA.
 CARRIER_REGULAR_SIDEBANDS = ev.REGULAR_PLANET_PASS_SIDEBANDS
 
@@ -100,6 +116,7 @@ class PlanetaryContext:
     samples_per_tooth: int
     config_sensor_angle_deg: float | None
     settings: tsa.SeparationSettings
+    top_carrier_hz: float | None = None
 
     @classmethod
     def from_config(
@@ -116,6 +133,10 @@ class PlanetaryContext:
         stage = train.stage
         n = stage.n_planets
         q = n * math.ceil(SAMPLES_PER_TOOTH / n)
+        top = None
+        if cfg.operating is not None:  # the configured top speed, carrier rev/s
+            shaft = cfg.operating.shaft or stage.input
+            top = cfg.operating.rpm_max / 60.0 * abs(train.ratio("carrier", shaft))
         return cls(
             stage=stage,
             train=train,
@@ -124,6 +145,7 @@ class PlanetaryContext:
             samples_per_tooth=q,
             config_sensor_angle_deg=angle,
             settings=tsa.SeparationSettings(samples_per_tooth=q),
+            top_carrier_hz=top,
         )
 
     @property
@@ -248,9 +270,13 @@ class _WindowAverages:
 
 
 def _window_averages(
-    win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState
+    win: AngleSignal, ctx: PlanetaryContext, state: IndicatorState, band: AngleSignal | None
 ) -> _WindowAverages:
-    """Carrier TSA, separated planet and sun averages and the evidence of one window."""
+    """Carrier TSA, separated planet and sun averages and the evidence of one window.
+
+    ``band``: the same window of the resonance-band envelope (:mod:`.band_envelope`), or
+    ``None`` (its columns are then NaN).
+    """
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
     phase = tsa.planet_pass_phase(carrier, st, ctx.max_order)
@@ -258,6 +284,7 @@ def _window_averages(
     planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
     tail.update(_local_evidence(win, ctx, beta))
+    tail.update(band_evidence_db(band, st, beta, ctx.settings.window))
     if win.n_revs >= 4:
         tail.update(ev.spectral_evidence_db(win, carrier, st))
     else:
@@ -285,7 +312,7 @@ def _local_evidence(win: AngleSignal, ctx: PlanetaryContext, beta: float) -> dic
     if win.n_revs < planet_hunting_revs(ctx.stage):
         return dict.fromkeys(keys, float("nan"))
     local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
-    return {key: ev.planet_fault_db(avg, ctx.stage) for key, avg in zip(keys, local, strict=True)}
+    return dict(zip(keys, ev.planet_fault_dbs(local, ctx.stage), strict=True))
 
 
 def _indicator_rows(
@@ -327,6 +354,7 @@ def windows_indicators(
     ctx: PlanetaryContext,
     state: IndicatorState,
     sink: list[JudgedAverages] | None = None,
+    bands: list[AngleSignal | None] | None = None,
 ) -> list[dict[str, float]]:
     """All angle-domain indicators of windows of whole carrier revolutions, in time order.
 
@@ -347,6 +375,9 @@ def windows_indicators(
     sink : list, optional
         Receives every window's averages (:class:`~epicycle.pipeline.trace.JudgedAverages`,
         what the report draws).
+    bands : list, optional
+        The same windows of the resonance-band envelope (:func:`track_band`; default none:
+        the ``*_band_db`` columns are NaN).
 
     Returns
     -------
@@ -354,11 +385,18 @@ def windows_indicators(
         The angle-domain columns of each window.
     """
     rows: list[dict[str, float]] = []
+    envelopes = list(bands) if bands is not None else [None] * len(wins)
+    if len(envelopes) != len(wins):
+        raise SignalError(f"{len(envelopes)} band-envelope windows for {len(wins)} windows")
     for first in range(0, len(wins), WINDOW_BATCH):
         parts: list[_WindowAverages] = []
         try:
-            for win in wins[first : first + WINDOW_BATCH]:
-                parts.append(_window_averages(win, ctx, state))
+            for win, band in zip(
+                wins[first : first + WINDOW_BATCH],
+                envelopes[first : first + WINDOW_BATCH],
+                strict=True,
+            ):
+                parts.append(_window_averages(win, ctx, state, band))
                 if sink is not None:
                     sink.append(_judged(win, parts[-1]))
         finally:
@@ -424,6 +462,7 @@ def window_row(
     speed_quality: float,
     report_shaft: str,
     sink: list[JudgedAverages] | None = None,
+    band: AngleSignal | None = None,
 ) -> dict[str, float | str]:
     """One table row: indicators of ``win``, raw statistics, operating descriptors.
 
@@ -443,6 +482,8 @@ def window_row(
         Shaft whose rpm the operating columns report.
     sink : list, optional
         Receives the window's :class:`~epicycle.pipeline.trace.JudgedAverages`.
+    band : AngleSignal, optional
+        The same window of the resonance-band envelope (``*_band_db``; NaN without).
     """
     rows = window_rows(
         [win],
@@ -453,6 +494,7 @@ def window_row(
         speed_qualities=[speed_quality],
         report_shaft=report_shaft,
         sink=sink,
+        bands=[band],
     )
     return rows[0]
 
@@ -467,6 +509,7 @@ def window_rows(
     speed_qualities: list[float],
     report_shaft: str,
     sink: list[JudgedAverages] | None = None,
+    bands: list[AngleSignal | None] | None = None,
 ) -> list[dict[str, float | str]]:
     """:func:`window_row` of successive windows (one raw block and speed quality each).
 
@@ -489,6 +532,8 @@ def window_rows(
         Shaft whose rpm the operating columns report.
     sink : list, optional
         Receives each window's :class:`~epicycle.pipeline.trace.JudgedAverages`.
+    bands : list, optional
+        The same windows of the resonance-band envelope (:func:`track_band`).
 
     Returns
     -------
@@ -496,7 +541,7 @@ def window_rows(
         One table row per window.
     """
     rows: list[dict[str, float | str]] = [
-        dict(r) for r in windows_indicators(wins, ctx, state, sink)
+        dict(r) for r in windows_indicators(wins, ctx, state, sink, bands)
     ]
     for row, win, raw, quality in zip(rows, wins, raws, speed_qualities, strict=True):
         t0, t1 = window_span_s(win)
@@ -561,7 +606,59 @@ def track_carrier(
         train=ctx.train,
         anti_alias=PLANETARY_ANTI_ALIAS,
     )
+    if REMOVE_DISCRETE_LINES:
+        ang = remove_discrete_lines(rec[channel], ang)[0]
     return ang, profile, ctx
+
+
+def track_band(
+    rec: Recording,
+    profile: SpeedProfile,
+    ctx: PlanetaryContext,
+    band_hz: tuple[float, float] | None = None,
+) -> tuple[AngleSignal | None, tuple[float, float] | None]:
+    """The resonance-band envelope of ``ctx.channel`` in carrier angle and its band, Hz.
+
+    On the grid of :func:`.band_envelope.envelope_grid`; the band above the kept orders of
+    :func:`track_carrier` (at the ``[operating]`` top speed when configured) most impulsive
+    in ``rec`` (:func:`.band_envelope.select_band`) unless ``band_hz`` is given (a stream's
+    band, chosen on its first segment). ``(None, None)`` when no band lies above the kept
+    orders.
+
+    Parameters
+    ----------
+    rec : Recording
+        One gap-free stretch of the recording.
+    profile : SpeedProfile
+        Its speed profile.
+    ctx : PlanetaryContext
+        The configuration context (channel, kept orders, top speed).
+    band_hz : tuple of float, optional
+        The band to demodulate, Hz (default: chosen in ``rec``).
+
+    Returns
+    -------
+    tuple
+        (envelope in carrier angle or None, the band in Hz or None).
+    """
+    ch = rec[ctx.channel]
+    if band_hz is None:
+        above = resonance_band_hz(
+            profile,
+            ch.fs_hz,
+            max_order=ctx.max_order,
+            train=ctx.train,
+            top_carrier_hz=ctx.top_carrier_hz,
+        )
+        if above is None or ch.gaps:
+            return None, None
+        band_hz = select_band(np.asarray(ch.samples), ch.fs_hz, above[0])
+    q, top = envelope_grid(ctx.mesh, ctx.stage.n_planets)
+    env = band_envelope_signal(
+        rec, profile, channel=ctx.channel, grid=(ctx.mesh * q, top), train=ctx.train,
+        band_hz=band_hz,
+    )  # fmt: skip
+    return env, band_hz
 
 
 def report_shaft(cfg: GearboxConfig, profile: SpeedProfile) -> str:
@@ -691,6 +788,7 @@ def _part_rows(
     shaft = report_shaft(cfg, profile)
     torque = torque_channel(rec)
     wins = carrier_windows(ang, window_revs)
+    bands = band_windows(track_band(rec, profile, ctx)[0], wins, window_revs)
     spans = [window_span_s(win) for win in wins]
     rows = window_rows(
         wins,
@@ -701,5 +799,6 @@ def _part_rows(
         speed_qualities=[window_quality(profile, t0, t1) for t0, t1 in spans],
         report_shaft=shaft,
         sink=None if trace is None else trace.windows,
+        bands=bands,
     )
     return rows, profile.source, shaft

@@ -29,8 +29,17 @@ from tests.convention import FS_HZ, LOAD_NM, REACTION_SET, SPEED_RPM, TEST_SET, 
 DURATION_S = 5.2
 
 
-@pytest.mark.parametrize(("beta", "angles"), [(90.0, TEST_SET), (300.0, REACTION_SET)])
-@pytest.mark.parametrize("planet", [1, 2, 3])
+#: Read over the planets' common floor (:func:`epicycle.pipeline.evidence.planet_fault_dbs`): a
+#: planet-2 spall at 90° read 6.6/5.3/1.7 dB on planets 1/2/3 over each planet's own floor,
+#: which its own revolution-to-revolution variation inflates (issue #17).
+CASES = [
+    (beta, angles, planet)
+    for beta, angles in ((90.0, TEST_SET), (300.0, REACTION_SET))
+    for planet in (1, 2, 3)
+]
+
+
+@pytest.mark.parametrize(("beta", "angles", "planet"), CASES)
 def test_local_evidence_names_the_spalled_planet(
     beta: float, angles: tuple[float, ...], planet: int
 ) -> None:
@@ -56,7 +65,7 @@ def test_local_evidence_names_the_spalled_planet(
     )
     (win,) = carrier_windows(ang, default_window_revs(cfg))
     local = local_planet_averages(win, ctx.stage, beta, ctx.settings, convergence=False)
-    db = np.array([ev.planet_fault_db(a, ctx.stage) for a in local])
+    db = np.array(ev.planet_fault_dbs(local, ctx.stage))
     others = np.delete(db, planet - 1)
     assert int(np.argmax(db)) == planet - 1, db
     assert db[planet - 1] > others.max() + 2.0, db
