@@ -61,8 +61,8 @@ from epicycle.pipeline.indicator_table import (
     window_row,
     window_span_s,
 )
-from epicycle.pipeline.trace import JudgedAverages
 from epicycle.pipeline.line_removal import remove_discrete_lines
+from epicycle.pipeline.trace import JudgedAverages
 from epicycle.threads import with_single_thread_blas
 
 if TYPE_CHECKING:
