@@ -93,10 +93,8 @@ log = logging.getLogger(__name__)
 #: Samples per mesh tooth Q (rounded up to a multiple of the planet count).
 SAMPLES_PER_TOOTH = 12
 #: Low-pass of the carrier-angle tracking where it cannot decimate (``order_track``'s
-#: ``anti_alias``): content above the kept orders is removed, never folded into them (issue
-#: #17). The band it removes, where tooth impacts ring, is read as its own evidence instead
-#: (``*_band_db``, :mod:`.band_envelope`). Off, the LPM's planet evidence leant on that band
-#: folded into the fault orders.
+#: ``anti_alias``): content above the kept orders is removed, never folded into them (#17);
+#: where tooth impacts ring it is read as its own evidence (``*_band_db``, :mod:`.band_envelope`).
 PLANETARY_ANTI_ALIAS = True
 #: Cancel narrow lines fixed in Hz (line pickup) before the averages (:mod:`.line_removal`):
 #: over seconds they leak into the low sun orders and mesh sidebands the evidence reads.
@@ -391,11 +389,8 @@ def windows_indicators(
     for first in range(0, len(wins), WINDOW_BATCH):
         parts: list[_WindowAverages] = []
         try:
-            for win, band in zip(
-                wins[first : first + WINDOW_BATCH],
-                envelopes[first : first + WINDOW_BATCH],
-                strict=True,
-            ):
+            stop = first + WINDOW_BATCH
+            for win, band in zip(wins[first:stop], envelopes[first:stop], strict=True):
                 parts.append(_window_averages(win, ctx, state, band))
                 if sink is not None:
                     sink.append(_judged(win, parts[-1]))
