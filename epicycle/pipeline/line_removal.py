@@ -198,12 +198,11 @@ def classify(ch: Channel, ang: AngleSignal) -> tuple[list[DiscreteLine], FloatAr
     n_revs = ang.samples.size / ang.samples_per_rev
     if x.size < 16 or n_revs < 2 or duration <= 0:
         return [], x
-    per_rev = np.diff(t[:: ang.samples_per_rev])
-    speed = 1.0 / per_rev[per_rev > 0]  # shaft rev/s, one per revolution
+    speed = _revolution_speeds(ang)
     if not speed.size or not t[-1] > t[0]:
         return [], x
     mean_hz = n_revs / (t[-1] - t[0])
-    spread = float((speed.max() - speed.min()) / mean_hz)
+    spread = _spread(speed)
     top_hz = min(0.45 * ang.samples_per_rev * float(speed.min()), 0.45 * ch.fs_hz)
     p_hz = _spectrum(x, 2.0 * top_hz / ch.fs_hz)
     df = ch.fs_hz / prev_fast_len(x.size, real=True)
@@ -230,6 +229,24 @@ def classify(ch: Channel, ang: AngleSignal) -> tuple[list[DiscreteLine], FloatAr
         )
         lines.append(DiscreteLine(f0, prom, c_hz, c_ord, fixed))
     return lines, x
+
+
+def _revolution_speeds(ang: AngleSignal) -> FloatArray:
+    """Shaft speed of each whole revolution of ``ang``, rev/s."""
+    per_rev = np.diff(np.asarray(ang.times_s)[:: ang.samples_per_rev])
+    return np.asarray(1.0 / per_rev[per_rev > 0], dtype=np.float64)
+
+
+def _spread(speed: FloatArray) -> float:
+    """Relative speed change over the revolutions (max − min over the mean)."""
+    return float((speed.max() - speed.min()) / speed.mean()) if speed.size else 0.0
+
+
+def steady_speed(ang: AngleSignal) -> bool:
+    """Whether the speed of ``ang`` varies by less than :data:`MIN_SPEED_SPREAD` (relative):
+    too little for any line to be told from an order, so none is cancelled.
+    """
+    return _spread(_revolution_speeds(ang)) < MIN_SPEED_SPREAD
 
 
 def cancel_lines(ang: AngleSignal, frequencies_hz: Sequence[float]) -> AngleSignal:
@@ -284,6 +301,14 @@ def remove_discrete_lines(ch: Channel, ang: AngleSignal) -> tuple[AngleSignal, l
         The time-domain channel ``ang`` was tracked from (gap-free).
     ang : AngleSignal
         Its order-tracked signal.
+
+    Returns
+    -------
+    tuple
+        (``ang`` less the fixed lines, every candidate; none is looked for at a
+        :func:`steady_speed`, where none could be told from an order).
     """
+    if steady_speed(ang):
+        return ang, []
     lines, _ = classify(ch, ang)
     return cancel_lines(ang, [ln.frequency_hz for ln in lines if ln.fixed_in_hz]), lines

@@ -493,11 +493,15 @@ def operating_summary(table: pd.DataFrame, cfg: GearboxConfig) -> dict[str, Any]
 def _summary(table: pd.DataFrame, base: Baseline | None) -> dict[str, float]:
     from epicycle.rules.baseline import indicator_columns
 
-    out = {c: float(np.nanmedian(_column(table, c))) for c in indicator_columns(table)}
+    names = indicator_columns(table)
+    medians = np.nanmedian(table[names].to_numpy(dtype=np.float64), axis=0) if names else []
+    out = {c: float(m) for c, m in zip(names, medians, strict=True)}
     if base is not None:
         for key, doc in base.health.items():
             if all(n in table for n in doc.indicators):
-                out[f"hi:{key}"] = float(np.nanmedian(base.health_indicator(table, key)))
+                hi = base.health_indicator(table, key)
+                # an HI none of whose windows could be judged has no median (not a warning)
+                out[f"hi:{key}"] = float(np.nanmedian(hi)) if np.isfinite(hi).any() else math.nan
     return out
 
 

@@ -16,7 +16,12 @@ from epicycle.config import load_config
 from epicycle.core import AngleSignal, Channel, Recording
 from epicycle.kinematics import GearTrain
 from epicycle.pipeline import indicator_table as it
-from epicycle.pipeline.line_removal import cancel_lines, classify
+from epicycle.pipeline.line_removal import (
+    cancel_lines,
+    classify,
+    remove_discrete_lines,
+    steady_speed,
+)
 from tests.conftest import CONFIGS
 from tests.pipeline.speed import analog_tacho, run_up, wobble
 
@@ -107,9 +112,15 @@ def test_a_steady_speed_keeps_every_line() -> None:
     angle = run_up(4.9, 4.9, DURATION_S)
     rec = _record(angle, [(50.0, 0.3)])
     cfg = load_config(CONFIGS / "cantabria_b2b.toml")
-    lines, _ = classify(rec["acc_ring"], it.track_carrier(rec, cfg, None, "acc_ring")[0])
+    ang = it.track_carrier(rec, cfg, None, "acc_ring")[0]
+    lines, _ = classify(rec["acc_ring"], ang)
     assert lines
     assert not any(ln.fixed_in_hz for ln in lines)
+    # so the removal does not even look: the same signal, no candidates
+    assert steady_speed(ang)
+    out, candidates = remove_discrete_lines(rec["acc_ring"], ang)
+    assert out is ang
+    assert candidates == []
 
 
 def test_cancel_lines_fits_a_drifting_amplitude_exactly() -> None:

@@ -453,14 +453,19 @@ def _zscore(tail: TailDoc, x: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def indicator_columns(table: pd.DataFrame) -> list[str]:
     """Numeric, non-operating columns with finite values (the indicators of a table)."""
-    out = []
-    for col in table.columns:
-        if col in OPERATING_COLUMNS or not pd.api.types.is_numeric_dtype(table[col]):
-            continue
-        x = table[col].to_numpy(dtype=np.float64)
-        if np.count_nonzero(np.isfinite(x)) >= 3 and np.nanstd(x) > 0:
-            out.append(str(col))
-    return out
+    names = [
+        c
+        for c, dtype in zip(table.columns, table.dtypes, strict=True)
+        if c not in OPERATING_COLUMNS and pd.api.types.is_numeric_dtype(dtype)
+    ]
+    if not names:
+        return []
+    # one block read: a Series per column costs ~0.2 ms (pandas copies attrs into each)
+    x = table[names].to_numpy(dtype=np.float64)
+    enough = np.count_nonzero(np.isfinite(x), axis=0) >= 3
+    spread = np.zeros(len(names))
+    spread[enough] = np.nanstd(x[:, enough], axis=0)
+    return [str(c) for c, s in zip(names, spread, strict=True) if s > 0]
 
 
 def _limits(tm: TailModel, pfa: float) -> Limit:
