@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import signal
@@ -67,7 +68,57 @@ class Broker:
             self.proc = None
 
 
-def _subscriber(port: int, got: list, lock: threading.Lock):
+class Gate:
+    """TCP forwarder 127.0.0.1:port → the broker, refusing the daemon while closed.
+
+    mosquitto 2.0 does not deliver to a persistent session restored after its restart the
+    messages published before that subscriber reconnects (measured: a QoS 1 message
+    published 0.2 s after the restart never reaches a subscriber reconnecting 1 s later).
+    The daemon therefore reaches the broker through this gate, opened once the test's
+    subscriber is back: the test then sees everything the broker acknowledged.
+    """
+
+    def __init__(self, broker_port: int) -> None:
+        self.broker_port = broker_port
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.port = int(self.server.getsockname()[1])
+        self.open = threading.Event()
+        self.open.set()
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                client, _ = self.server.accept()
+            except OSError:
+                return
+            if not self.open.is_set():
+                client.close()
+                continue
+            try:
+                upstream = socket.create_connection(("127.0.0.1", self.broker_port), timeout=1)
+            except OSError:
+                client.close()
+                continue
+            upstream.settimeout(None)  # blocking: an idle MQTT link must not time out here
+            for a, b in ((client, upstream), (upstream, client)):
+                threading.Thread(target=_pipe, args=(a, b), daemon=True).start()
+
+    def close(self) -> None:
+        self.server.close()
+
+
+def _pipe(src: socket.socket, dst: socket.socket) -> None:
+    with contextlib.suppress(OSError):
+        while data := src.recv(65536):
+            dst.sendall(data)
+    for end in (src, dst):  # one side gone: the other sees it (the daemon its disconnect)
+        with contextlib.suppress(OSError):
+            end.shutdown(socket.SHUT_RDWR)
+    src.close()  # each socket is the source of one of the two pipes: closed once
+
+
+def _subscriber(port: int, got: list, lock: threading.Lock, connects: list):
     from paho.mqtt.enums import CallbackAPIVersion
     from paho.mqtt.packettypes import PacketTypes
     from paho.mqtt.properties import Properties
@@ -79,6 +130,7 @@ def _subscriber(port: int, got: list, lock: threading.Lock):
 
     def on_connect(client, userdata, flags, rc, props):
         client.subscribe("epicycle/bench/#", qos=1)
+        connects.append(time.monotonic())
 
     def on_message(client, userdata, msg):
         props = dict(getattr(msg.properties, "UserProperty", []) or [])
@@ -101,15 +153,17 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
     broker = Broker(tmp_path, port)
     broker.start()
     got: list = []
+    connects: list = []
     lock = threading.Lock()
-    sub = _subscriber(port, got, lock)
+    sub = _subscriber(port, got, lock, connects)
+    gate = Gate(port)
     db = tmp_path / "ev.db"
     opts = MonitorOptions(
         source=f"replay://{path}?rate=2",
         config=CONFIG,
         events=db,
         rules=rules_file,
-        mqtt=f"127.0.0.1:{port}",
+        mqtt=f"127.0.0.1:{gate.port}",
         machine="bench",
         install_signals=False,
     )
@@ -118,6 +172,7 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
     try:
         daemon.start()
         time.sleep(4.0)
+        gate.open.clear()
         broker.stop()
         con = store.connect(db)
         seen_before = store.load_checkpoint(
@@ -133,13 +188,20 @@ def test_broker_outage_loses_nothing(streams_dir, rules_file, tmp_path) -> None:
         mqtt_backlog, jsonl_backlog = store.backlog(con, "mqtt"), store.backlog(con, "jsonl")
         raised_down = [r for r in store.events(con) if r["kind"] == "alarm_raised"]
         con.close()
+        before = len(connects)
         broker.start()
+        deadline = time.monotonic() + 30  # the subscriber is back before the daemon may be
+        while len(connects) == before and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)  # its subscription acknowledged
+        gate.open.set()
         daemon.join(timeout=120)
         assert not daemon.is_alive()
         time.sleep(2.0)
     finally:
         sub.loop_stop()
         sub.disconnect()
+        gate.close()
         broker.stop()
     # processing went on while the broker was down: windows and events were stored, the
     # JSONL sink kept up, only MQTT waited in the outbox
