@@ -74,6 +74,11 @@ from epicycle.pipeline.band_envelope import (
 from epicycle.pipeline.generic import generic_table
 from epicycle.pipeline.line_removal import remove_discrete_lines
 from epicycle.pipeline.operating import operating, torque_channel, window_quality
+from epicycle.pipeline.pass_phase_check import (
+    check_config_angle,
+    ring_event_db,
+    separation_angle_deg,
+)
 from epicycle.pipeline.trace import IndicatorTrace, JudgedAverages
 from epicycle.pipeline.tsa import averages as tsa
 from epicycle.pipeline.tsa.local_separation import local_planet_averages
@@ -168,53 +173,34 @@ class PlanetaryContext:
 # --------------------------------------------------------------------------- one window
 
 
-#: Planet-pass modulation |c_N|/c_0 above which the estimated pass phase is trusted.
-MIN_PASS_MODULATION = 0.05
-#: Disagreement between configured and estimated pass phase that is logged, degrees.
-PASS_PHASE_TOLERANCE_DEG = 15.0
-
-
-def separation_angle_deg(phase: tsa.PlanetPassPhase, config_angle_deg: float | None) -> float:
-    """The sensor angle the planet separation uses, degrees (see :func:`_sensor_angle`).
-
-    The configured angle when there is one; else where the mesh-band envelope of the carrier
-    TSA peaks (``phase.envelope_angle_deg``), else the sideband estimate of the pass phase.
-
-    Parameters
-    ----------
-    phase : PlanetPassPhase
-        The planet-pass phase of a carrier TSA (:func:`epicycle.pipeline.tsa.planet_pass_phase`).
-    config_angle_deg : float, optional
-        ``[[sensors]] angle_deg`` of the channel, ``None`` when not configured.
-
-    Returns
-    -------
-    float
-        Sensor angle, degrees (carrier frame at the first tacho pulse).
-    """
-    if config_angle_deg is not None:
-        return float(config_angle_deg)
-    env = phase.envelope_angle_deg
-    return phase.sensor_angle_deg if env is None else env
-
-
 def _sensor_angle(
-    phase: tsa.PlanetPassPhase, ctx: PlanetaryContext, state: IndicatorState
+    phase: tsa.PlanetPassPhase,
+    ctx: PlanetaryContext,
+    state: IndicatorState,
+    ring_event: float = float("nan"),
+    window_revs: float = float("inf"),
 ) -> float:
     """Separation angle: the configured sensor angle, else the first window's estimate.
 
     The configured angle (carrier frame at the first tacho pulse, docs/architecture.md) fixes which
-    planet is planet 1. Without it the planets are only known up to a cyclic shift, and the
-    windows are centred where the mesh-band envelope peaks (``phase.envelope_angle_deg``),
-    i.e. where the sensor hears each planet best through its local and its global (rigid
-    ring) paths together (McFadden & Smith 1985); ``phase.sensor_angle_deg`` (the geometric
-    pass from the sidebands) is reported next to it. Kept for later windows.
+    planet is planet 1 and is checked against the data (:mod:`.pass_phase_check`, with the
+    window's ring evidence and length). Without it the planets are only known up to a cyclic
+    shift, and the windows are centred where the mesh-band envelope peaks
+    (:func:`.pass_phase_check.separation_angle_deg`); ``phase.sensor_angle_deg`` (the
+    geometric pass from the sidebands) is reported next to it. Kept for later windows.
     """
     if state.sensor_angle_deg is None:
         state.sensor_angle_deg = separation_angle_deg(phase, ctx.config_sensor_angle_deg)
         if ctx.config_sensor_angle_deg is not None:
             state.sensor_angle_source = "config"
-            _check_config_angle(phase, state.sensor_angle_deg, ctx.stage.n_planets)
+            check_config_angle(
+                phase,
+                state.sensor_angle_deg,
+                ctx.stage.n_planets,
+                ring_event_db=ring_event,
+                window_revs=window_revs,
+                hunting_revs=planet_hunting_revs(ctx.stage),
+            )
         else:
             state.sensor_angle_source = "estimated"
             log.info(
@@ -226,35 +212,6 @@ def _sensor_angle(
                 360.0 / ctx.stage.n_planets,
             )
     return state.sensor_angle_deg
-
-
-def _check_config_angle(phase: tsa.PlanetPassPhase, config_deg: float, n: int) -> None:
-    """Report when the data's pass phase contradicts the configured sensor angle.
-
-    A warning when the sideband estimate disagrees; the envelope fallback is biased by the
-    rigid-body ring motion by tens of degrees (:func:`.tsa.planet_pass_phase`; 37–57° on
-    correctly configured LPM bench run-ups), so its disagreement is only logged (info). A ring
-    defect pulls the estimate towards itself (17–25° on LPM ring spalls): the message says so.
-    """
-    off = tsa.phase_mismatch_deg(phase.sensor_angle_deg, config_deg, n)
-    if phase.modulation < MIN_PASS_MODULATION or off <= PASS_PHASE_TOLERANCE_DEG:
-        return
-    sidebands = phase.method == "sidebands"
-    log.log(
-        logging.WARNING if sidebands else logging.INFO,
-        "configured sensor angle %.1f° disagrees by %.1f° (mod %.0f°) with the planet-pass "
-        "phase of the data (%.1f° from the %s, modulation %.2f%s): check [[sensors]] "
-        "angle_deg (carrier frame at the first tacho pulse) and the tacho reference, "
-        "planet separation depends on it (a localised ring defect also pulls this phase "
-        "towards itself)",
-        config_deg,
-        off,
-        360.0 / n,
-        phase.sensor_angle_deg,
-        phase.method,
-        phase.modulation,
-        "" if sidebands else "; the envelope estimate is biased by rigid ring motion",
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,9 +237,12 @@ def _window_averages(
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
     phase = tsa.planet_pass_phase(carrier, st, ctx.max_order)
-    beta = _sensor_angle(phase, ctx, state)
-    planets, sun = tsa.separate(win, st, beta, ctx.settings)
+    ring_db = float("nan")
+    if state.sensor_angle_deg is None and ctx.config_sensor_angle_deg is not None:
+        ring_db = ring_event_db(carrier, st, ctx.max_order)
+    beta = _sensor_angle(phase, ctx, state, ring_db, win.n_revs)
     tail = {"ring_fault_db": ev.ring_fault_db(carrier, st)}
+    planets, sun = tsa.separate(win, st, beta, ctx.settings)
     tail.update(_local_evidence(win, ctx, beta))
     tail.update(band_evidence_db(band, st, beta, ctx.settings.window))
     if win.n_revs >= 4:

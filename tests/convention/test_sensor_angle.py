@@ -125,11 +125,12 @@ def test_sideband_score_against_slow_loop() -> None:
     assert mismatch_deg(fast.sensor_angle_deg, best, 3) < 0.1
 
 
-#: The anti-aliased chain (issue #17) reads the planet-pass phase of an LPM planet-1 spall at
-#: 90° 57° off: the spall's low-band sidebands, no longer outweighed by the kHz band folded
-#: into the kept orders, pull the sideband estimate (the configured angle is still used).
+#: On 19 carrier revolutions (4 s), less than the 24-revolution planet hunting period, an LPM
+#: planet-1 spall at 90° has met the ring at only part of its tooth positions: the sideband
+#: contrast fails, the envelope fallback reads 32.9° (57° off). On a whole hunting period the
+#: estimate is 0.6° off (test_pass_phase_truth); the check logs it as info naming the window.
 _SPALL_PULLS_PHASE = pytest.mark.xfail(
-    strict=True, reason="LPM planet-1 spall pulls the sideband pass-phase estimate (#17)"
+    strict=True, reason="planet-1 spall on less than a planet hunting period (#17)"
 )
 CASES = [
     pytest.param(beta, TEST_SET, planet, marks=_SPALL_PULLS_PHASE)

@@ -426,7 +426,7 @@ def _equally_spaced(stage: PlanetaryStage) -> bool:
     return bool(np.allclose(step, 2 * math.pi / stage.n_planets, atol=1e-6))
 
 
-def _sideband_lines(m: int, n: int, top: float) -> list[tuple[int, NDArray[np.int_]]]:
+def sideband_lines(m: int, n: int, top: float) -> list[tuple[int, NDArray[np.int_]]]:
     """Per mesh harmonic h: the planet-pass lines k ≡ 0 (mod N), 1 < |k − h·M| < 2N, k < top.
 
     Harmonics with h·M ≡ 0 (mod N) are left out: their lines sit at q = ±N only, whose score
@@ -484,7 +484,7 @@ def sideband_pass_phase(
     """
     if not _equally_spaced(stage):
         return None
-    lines = _sideband_lines(tsa.teeth, stage.n_planets, _band_top(tsa, max_order))
+    lines = sideband_lines(tsa.teeth, stage.n_planets, _band_top(tsa, max_order))
     if not lines:
         return None
     spec = np.fft.fft(tsa.samples) / tsa.samples.size
