@@ -15,7 +15,8 @@ columns a generic baseline is commissioned on) in fixed-length time windows.
 Planet-pass phase: the configured ``[[sensors]] angle_deg`` when the speed comes from a tacho,
 else estimated from the data (:func:`.tsa.planet_pass_phase`) on the first window and kept.
 Every row also reports the data's own estimate and the modulation depth, and a warning is
-logged when a configured angle disagrees with the data.
+logged when a configured angle disagrees with the data (info when a ring-fixed event or a
+window shorter than a planet hunting period explains it, :mod:`.pass_phase_check`).
 
 Column names are stable snake_case:
 
