@@ -178,7 +178,9 @@ def test_tacho_variants_keep_the_convention(tacho: dict[str, object]) -> None:
 #: planets by the local-path ``planet<k>_local_db``, test_local_attribution). Not a floor
 #: effect: the windowed averages' power at the fault orders itself is highest on the previous
 #: planet (spall on 1/2/3 at 90°: planet 3/1/2, by 1.3-2.1 dB), so the planets' common floor
-#: (:func:`epicycle.pipeline.evidence.planet_fault_dbs`) does not help here.
+#: (:func:`epicycle.pipeline.evidence.planet_fault_dbs`) does not help here. The rigid-body path
+#: is the cause: with the LPM sensor's rigid ring term zeroed (5 s records, 24 revolutions) the
+#: windowed evidence names 5 of these 6 cases, with it 2 of 6 (the local-path evidence 6 of 6).
 _SPREAD = pytest.mark.xfail(strict=True, reason="rigid-ring spread in the kept band (#17)")
 ATTRIBUTION_CASES = [
     pytest.param(beta, angles, planet, marks=_SPREAD)
