@@ -30,6 +30,7 @@ import numpy as np
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline.evidence import ring_fault_orders
 from epicycle.pipeline.tsa import averages as tsa
+from epicycle.pipeline.tsa.sideband_lines import sideband_lines
 
 log = logging.getLogger("epicycle.pipeline.indicator_table")  # the logger users already configure
 
@@ -42,7 +43,8 @@ PASS_PHASE_TOLERANCE_DEG = 15.0
 #: (5-12 s, 600 and 1500 rpm, sensor at 30° and 90°): healthy −27 to −33 dB, planet spall
 #: −10 to −11, sun crack −10, an exact pass window −46; ring spalls −9 to +18, the demo's three
 #: warned ring spalls (physical defect model, 441 rpm and run-ups) −0.6 to −0.5. A wrong sensor
-#: angle does not change it (both sets of lines move together).
+#: angle does not change it (both sets of lines move together). Not caught: the four-planet
+#: LPM (19/31/81) ring spall at 1500 rpm, −24 dB with its phase 40° off (still a warning).
 RING_EVENT_DB = -6.0
 
 
@@ -144,7 +146,8 @@ def check_config_angle(
         phase.modulation,
         why,
         ": check [[sensors]] angle_deg (carrier frame at the first tacho pulse) and the tacho "
-        "reference, planet separation depends on it"
+        "reference, planet separation depends on it (a localised ring defect also pulls this "
+        "phase towards its own ring angle)"
         if level == logging.WARNING
         else "; the configured angle is used",
     )
@@ -172,7 +175,7 @@ def ring_event_db(carrier: tsa.SyncAverage, stage: PlanetaryStage, max_order: fl
     spec = np.abs(np.fft.rfft(carrier.samples)) ** 2
     ring = ring_fault_orders(carrier.samples.size, stage)
     ring = ring[ring < max_order].astype(int)
-    lines = tsa.sideband_lines(carrier.teeth, stage.n_planets, max_order)
+    lines = sideband_lines(carrier.teeth, stage.n_planets, max_order)
     side = np.concatenate([k for _, k in lines]) if lines else np.zeros(0, dtype=int)
     if ring.size == 0 or side.size == 0:
         return float("nan")

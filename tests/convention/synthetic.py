@@ -34,6 +34,7 @@ def windowed_mesh_record(
     fs_hz: float = 20480.0,
     origin_rev: float = 0.137,
     rigid_amplitude: float = 0.0,
+    rigid_offsets: tuple[int, ...] = (-1, 0, 1),
 ) -> Recording:
     """Record of ``cfg``'s first sensor and tacho with the planets' pass windows at a known angle.
 
@@ -52,8 +53,12 @@ def windowed_mesh_record(
     origin_rev : float
         Ring-frame carrier angle at the first tacho edge, revolutions.
     rigid_amplitude : float
-        Amplitude of an un-windowed ring line at the multiple of N next to each mesh harmonic
-        (rigid-body ring motion every sensor position sees), relative to a planet's mesh tone.
+        Amplitude of un-windowed ring lines at the multiples of N at ``rigid_offsets`` from the
+        first two mesh harmonics (rigid-body ring motion every sensor position sees), relative
+        to a planet's mesh tone.
+    rigid_offsets : tuple of int
+        Carrier orders q = k − h·M the rigid lines may sit at: 0, ±1 for the ring's rotation and
+        translation, ±2 with a once-per-revolution (weight) modulation of the mesh forces.
     """
     train = GearTrain.from_config(cfg)
     stage = train.stage
@@ -76,7 +81,7 @@ def windowed_mesh_record(
         p = m * (carrier_rev + alpha / (2 * math.pi))
         x += lobe * (np.cos(2 * np.pi * p) + 0.4 * np.cos(4 * np.pi * p + 0.3))
     for h, amp in ((1, 1.0), (2, 0.4)):
-        for k in (k for k in (h * m - 1, h * m, h * m + 1) if k % n == 0):
+        for k in (k for k in (h * m + q for q in rigid_offsets) if k % n == 0):
             x += rigid_amplitude * amp * np.cos(2 * np.pi * k * carrier_rev + 1.3 * h)
     sensor = cfg.sensors[0]
     acc = Channel(

@@ -26,6 +26,8 @@ from tests.convention import LOAD_NM, TEST_SET, bench_with, mismatch_deg
 from tests.convention.synthetic import windowed_mesh_record
 
 LOGGER = "epicycle.pipeline.indicator_table"
+#: Accepted error of the LPM's pass phase, degrees (as in test_sensor_angle).
+PHASE_TOLERANCE_DEG = 2.5
 
 
 def _with(name: str, shaft: str, pulses: int, sensor_deg: float) -> GearboxConfig:
@@ -64,6 +66,36 @@ def test_estimate_finds_a_known_pass_window(
     assert mismatch_deg(float(row["sensor_angle_estimated_deg"]), beta, n) < 0.2
     assert row["planet_pass_modulation"] > 0.1
     assert "disagrees" not in caplog.text
+
+
+@pytest.mark.parametrize(("name", "duration_s"), GEOMETRIES)
+def test_weight_modulated_ring_lines_do_not_move_the_estimate(name: str, duration_s: float) -> None:
+    """Rigid-ring lines at q = ±2 as well (the LPM's gravity, :data:`WEIGHT_RING_ORDERS`), three
+    times a planet's mesh tone: left out for 4 planets (their other lines fix the pass), kept
+    for 3 (beyond ±2 the lines repeat every 40°), where the estimate then moves.
+    """
+    cfg = _with(name, "sun", 1, 47.0)
+    rec = windowed_mesh_record(
+        cfg, 47.0, rpm=(1500.0, 1500.0), duration_s=duration_s,
+        rigid_amplitude=3.0, rigid_offsets=(-2, -1, 0, 1, 2),
+    )  # fmt: skip
+    n = cfg.gearbox.planets if cfg.gearbox is not None else 0
+    off = mismatch_deg(float(indicators(rec, cfg).iloc[0]["sensor_angle_estimated_deg"]), 47.0, n)
+    if n >= 4:
+        assert off < 0.2
+    else:
+        assert off > 1.0  # the documented limit of three planets
+
+
+@pytest.mark.slow
+def test_lpm_four_planets_with_gravity_give_the_configured_angle() -> None:
+    """Four-planet LPM (19/31/81, sun keyphasor, sensor at 200°) at 1500 rpm, with the bodies'
+    weight: 20.3° (mod 90°) for 20°; with the q = ±2 lines it read 54.6° (a false warning).
+    """
+    cfg = load_config(CONFIGS / "four_planet_sun_keyphasor.toml")
+    rec = simulate(cfg, speed_rpm=1500.0, load_nm=LOAD_NM, duration_s=7.0, fs_hz=20480.0)
+    row = indicators(rec, cfg).iloc[0]
+    assert mismatch_deg(float(row["sensor_angle_estimated_deg"]), 200.0, 4) < PHASE_TOLERANCE_DEG
 
 
 def test_a_sensor_placed_off_the_config_is_warned_about(caplog: pytest.LogCaptureFixture) -> None:

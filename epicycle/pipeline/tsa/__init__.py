@@ -12,7 +12,6 @@ from epicycle.pipeline.tsa.averages import (
     MIN_SIDEBAND_CONTRAST,
     NOISE_CONTRAST_FACTOR,
     PHASE_GRID_POINTS,
-    RIGID_RING_ORDERS,
     WINDOWS,
     PlanetPassPhase,
     SeparationSettings,
@@ -35,12 +34,14 @@ from epicycle.pipeline.tsa.averages import (
     synchronous_average,
     tooth_grid,
 )
+from epicycle.pipeline.tsa.sideband_lines import RIGID_RING_ORDERS, WEIGHT_RING_ORDERS
 
 __all__ = [
     "MIN_SIDEBAND_CONTRAST",
     "NOISE_CONTRAST_FACTOR",
     "PHASE_GRID_POINTS",
     "RIGID_RING_ORDERS",
+    "WEIGHT_RING_ORDERS",
     "WINDOWS",
     "PlanetPassPhase",
     "SeparationSettings",

@@ -58,6 +58,7 @@ from scipy.signal import resample_poly
 from epicycle.core import AngleSignal, FloatArray
 from epicycle.errors import SignalError
 from epicycle.kinematics import PlanetaryStage
+from epicycle.pipeline.tsa.sideband_lines import sideband_line_sets
 
 WINDOWS = ("hann", "tukey", "rect")
 
@@ -363,9 +364,6 @@ def carrier_tsa(sig: AngleSignal, stage: PlanetaryStage) -> SyncAverage:
 # --------------------------------------------------------------------------- planet pass phase
 
 
-#: Carrier orders q = k − h·M next to each mesh harmonic that the rigid-body motion of the ring
-#: occupies: its rotation (q = 0) and translation (q = ±1) (Parker & Lin 2004).
-RIGID_RING_ORDERS = 1
 #: Branch contrast (S(β̂) − S(β̂ + 180°/N))/S(β̂) below which the sidebands cannot tell a pass
 #: from the mid-point between two passes (transmission window wider than the planet spacing).
 MIN_SIDEBAND_CONTRAST = 0.15
@@ -426,25 +424,6 @@ def _equally_spaced(stage: PlanetaryStage) -> bool:
     return bool(np.allclose(step, 2 * math.pi / stage.n_planets, atol=1e-6))
 
 
-def sideband_lines(m: int, n: int, top: float) -> list[tuple[int, NDArray[np.int_]]]:
-    """Per mesh harmonic h: the planet-pass lines k ≡ 0 (mod N), 1 < |k − h·M| < 2N, k < top.
-
-    Harmonics with h·M ≡ 0 (mod N) are left out: their lines sit at q = ±N only, whose score
-    |W_N·e^{iNβ}·Y₊ + W_−N·e^{−iNβ}·Y₋|² repeats every 180°/N — it is as high at the mid-point
-    between two passes as at a pass, so it adds nothing to the estimate and dilutes its branch
-    contrast (with the band limited to the tracker's orders they can dominate the energy).
-    """
-    out = []
-    for h in range(1, int(top // m) + 1):
-        if (h * m) % n == 0:
-            continue
-        k = np.arange(h * m - 2 * n + 1, h * m + 2 * n)
-        k = k[(k % n == 0) & (np.abs(k - h * m) > RIGID_RING_ORDERS) & (k < top)]
-        if k.size:
-            out.append((h, k))
-    return out
-
-
 @dataclass(frozen=True)
 class SidebandPhase:
     """Result of :func:`sideband_pass_phase`.
@@ -459,6 +438,11 @@ class SidebandPhase:
     sensor_angle_deg: float
     contrast: float
     noise_contrast: float
+
+    @property
+    def trusted(self) -> bool:
+        """Contrast at least :data:`MIN_SIDEBAND_CONTRAST` and the noise's own contrast."""
+        return self.contrast >= max(MIN_SIDEBAND_CONTRAST, self.noise_contrast)
 
 
 def sideband_pass_phase(
@@ -475,28 +459,46 @@ def sideband_pass_phase(
     h·Z_r ± 1 ≡ 0 (mod N): Parker & Lin 2004, "Mesh phasing relationships in planetary and
     epicyclic gears", J. Mech. Des. 126; a translation whirling at the mesh frequency in the
     carrier frame reaches a fixed sensor at carrier order h·M ± 1), and its dynamic phase,
-    which depends on load and speed, biases the envelope. Those lines are left out; β
-    maximises S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|², which assumes W_q > 0 for |q| < 2N
-    (the main lobe of a smooth window no wider than the planet spacing, e.g. docs/spec.md §3's Hann
+    which depends on load and speed, biases the envelope; a once-per-revolution modulation of
+    the mesh forces (the bodies' weight) adds q = ±2 (:mod:`.sideband_lines`). Those lines are
+    left out (the ±2 ones first, where the other lines fix the pass and give a trusted branch
+    contrast, :func:`~.sideband_lines.sideband_line_sets`); β maximises
+    S(β) = Σ_h |Σ_q X(k)·e^{−ikα_1}·e^{iqβ}|², which assumes W_q > 0 for |q| < 2N (the main
+    lobe of a smooth window no wider than the planet spacing, e.g. docs/spec.md §3's Hann
     lobe). Lines at or above ``max_order`` (the order tracker's kept band, carrier orders;
     default the TSA's Nyquist order) are not used. ``None`` when the planets are not equally
     spaced or no line is available.
     """
     if not _equally_spaced(stage):
         return None
-    lines = sideband_lines(tsa.teeth, stage.n_planets, _band_top(tsa, max_order))
+    spec = np.fft.fft(tsa.samples) / tsa.samples.size
+    noise = np.fft.fft(tsa.noise_samples, n=tsa.samples.size) / tsa.samples.size
+    found = None
+    for lines in sideband_line_sets(tsa.teeth, stage.n_planets, _band_top(tsa, max_order)):
+        found = _sideband_estimate(spec, noise, lines, stage, tsa.teeth)
+        if found is not None and found.trusted:
+            return found
+    return found
+
+
+def _sideband_estimate(
+    spec: NDArray[np.complex128],
+    noise: NDArray[np.complex128],
+    lines: list[tuple[int, NDArray[np.int_]]],
+    stage: PlanetaryStage,
+    mesh: int,
+) -> SidebandPhase | None:
+    """:func:`sideband_pass_phase` on one line set (spectra of the TSA and its noise)."""
     if not lines:
         return None
-    spec = np.fft.fft(tsa.samples) / tsa.samples.size
     step = 2 * math.pi / stage.n_planets / PHASE_GRID_POINTS
     beta = _phase_grid(stage.n_planets)
-    score = _sideband_score(spec, lines, stage, tsa.teeth)
+    score = _sideband_score(spec, lines, stage, mesh)
     best = int(np.argmax(score))
     if score[best] <= 0.0:
         return None
     opposite = score[(best + PHASE_GRID_POINTS // 2) % PHASE_GRID_POINTS]
     used = np.concatenate([k for _, k in lines])
-    noise = np.fft.fft(tsa.noise_samples, n=tsa.samples.size) / tsa.samples.size
     e_ratio = float(np.sum(np.abs(noise[used]) ** 2) / np.sum(np.abs(spec[used]) ** 2))
     peak = beta[best] + _parabolic_offset(score, best, step)
     return SidebandPhase(
@@ -562,7 +564,7 @@ def planet_pass_phase(
     """
     env_beta, modulation = envelope_pass_phase(tsa, stage, max_order)
     side = sideband_pass_phase(tsa, stage, max_order)
-    if side is not None and side.contrast >= max(MIN_SIDEBAND_CONTRAST, side.noise_contrast):
+    if side is not None and side.trusted:
         beta, method = float(np.mod(side.sensor_angle_deg, 360.0)), "sidebands"
     else:
         beta, method = env_beta, "envelope"

@@ -19,7 +19,6 @@ from epicycle.errors import SignalError
 from epicycle.jit import compiled
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline.tsa.averages import (
-    RIGID_RING_ORDERS,
     SeparationSettings,
     SyncAverage,
     _bin_offset,
@@ -32,6 +31,7 @@ from epicycle.pipeline.tsa.averages import (
     pass_window,
     tooth_grid,
 )
+from epicycle.pipeline.tsa.sideband_lines import RIGID_RING_ORDERS
 
 #: Smallest acceptable reciprocal condition number of a bin's normal matrix (below: no data).
 MIN_BIN_RCOND = 1e-8
