@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import fft as sp_fft
 from scipy.fft import next_fast_len
 
@@ -41,6 +42,8 @@ from epicycle.pipeline import evidence as ev
 from epicycle.pipeline.envelope import spectral_kurtosis
 from epicycle.pipeline.resample import TRANSITION, order_track
 from epicycle.pipeline.tsa import averages as tsa
+from epicycle.pipeline.tsa.averages import SyncAverage
+from epicycle.pipeline.tsa.by_planet import separate_by_planet
 from epicycle.pipeline.tsa.windows import carrier_windows
 
 #: The band must span at least this fraction of the channel's Nyquist frequency to be read.
@@ -268,6 +271,111 @@ def band_windows(
     return list(envs)
 
 
+def band_fault_orders(avg: SyncAverage, stage: PlanetaryStage, leak_period: int) -> FloatArray:
+    """Fault orders of a separated envelope average, clear of its regular content.
+
+    The squared envelope of a ring sensor is the mesh impacts (carrier orders h·M, h = 0 the
+    envelope's mean) seen through the planets' pass windows, i.e. lines h·M ± j·N (McFadden &
+    Smith 1985), of which :data:`.evidence.REGULAR_PLANET_PASS_SIDEBANDS`·N per side are
+    taken as regular (:func:`.evidence.ring_fault_orders`). In an average of a gear of Z
+    teeth they fall at h·Z ± j·N·Z/M, mostly between its integer orders, and leak into the
+    neighbours (McFadden 1991); with the first sidebands of distributed faults (run-out,
+    eccentricity: Randall 1982, J. Mech. Des. 104) they are the regular part of the average
+    (Stewart 1977's difference signal removes the same). The fault orders of
+    :func:`.evidence.fault_orders` farther than that span from every h·Z (h ≥ 0) remain.
+
+    Parameters
+    ----------
+    avg : SyncAverage
+        The separated average (its ``teeth`` Z and samples per rev).
+    stage : PlanetaryStage
+        The planetary stage (N, M).
+    leak_period : int
+        Orders where another component leaks coherently (:func:`.evidence.fault_orders`).
+    """
+    k = ev.fault_orders(avg, leak_period=leak_period)
+    span = ev.REGULAR_PLANET_PASS_SIDEBANDS * stage.n_planets * avg.teeth
+    span /= tsa.mesh_per_carrier_rev(stage)
+    return np.asarray(k[np.abs(k - avg.teeth * np.round(k / avg.teeth)) > span], np.float64)
+
+
+def _order_spectra(x: list[FloatArray], k: NDArray[np.int_]) -> NDArray[np.complex128]:
+    """Complex order lines ``k`` of each period in ``x`` (rows), normalised like Parseval."""
+    return np.asarray([np.fft.rfft(v)[k] / v.size for v in x], dtype=np.complex128)
+
+
+def _ratio_db(signal: float, floor: float) -> float:
+    return float(10.0 * np.log10(signal / floor)) if floor > 0 and signal > 0 else float("nan")
+
+
+def sun_band_db(suns: list[FloatArray], stage: PlanetaryStage) -> float:
+    """Sun evidence of the envelope: mean of the N per-planet sun averages over their spread, dB.
+
+    Every planet meets every sun tooth, so a sun fault is common to the N sun averages of
+    :func:`.tsa.by_planet.separate_by_planet`; noise, and content that is not
+    sun-synchronous, differ between them. Power of their mean at :func:`band_fault_orders`
+    over its noise power estimated from their spread, Σ_n |A_n − Ā|²/(N(N−1)): a noise-only
+    envelope reads 0 dB with the spread of an F(2K, 2K(N−1)) ratio, K the number of orders.
+
+    Parameters
+    ----------
+    suns : list of ndarray
+        The per-planet sun averages (one sun revolution each, same grid).
+    stage : PlanetaryStage
+        The planetary stage.
+    """
+    n = len(suns)
+    if n == 0:
+        return float("nan")
+    grid = SyncAverage(
+        name="sun", samples=suns[0], teeth=stage.sun_teeth, n_averages=0.0, noise_rms=0.0,
+        coverage=1.0, convergence=np.zeros(0), noise_samples=np.zeros_like(suns[0]),
+    )  # fmt: skip
+    leak = stage.sun_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+    k = band_fault_orders(grid, stage, leak).astype(int)
+    if n < 2 or k.size == 0:
+        return float("nan")
+    a = _order_spectra(suns, k)
+    mean = a.mean(axis=0)
+    floor = float(np.sum(np.abs(a - mean) ** 2)) / (n * (n - 1))
+    return _ratio_db(float(np.sum(np.abs(mean) ** 2)), floor)
+
+
+def planet_band_dbs(planets: list[SyncAverage], stage: PlanetaryStage) -> list[float]:
+    """Planet evidence of the envelope: each planet against the others, dB.
+
+    A local fault is on one planet; what all planets share (the same healthy tooth pattern,
+    the leak of other shafts into identical windows) is not its evidence. Planet n reads the
+    power of A_n − Ā_(others) at :func:`band_fault_orders`, scaled by (N−1)/N, over the
+    others' own spread Σ_(j≠n) |A_j − Ā_(others)|²/(N−2): the floor does not hold planet
+    n's fault, so the faulty planet reads its fault and its neighbours read low; a
+    noise-only envelope reads 0 dB (F(2K, 2K(N−2)) ratio). NaN with fewer than 3 planets.
+
+    Parameters
+    ----------
+    planets : list of SyncAverage
+        The separated planet averages of one window.
+    stage : PlanetaryStage
+        The planetary stage.
+    """
+    n = len(planets)
+    if n < 3:
+        return [float("nan")] * n
+    leak = stage.planet_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+    k = band_fault_orders(planets[0], stage, leak).astype(int)
+    if k.size == 0:
+        return [float("nan")] * n
+    a = _order_spectra([p.samples for p in planets], k)
+    out = []
+    for i in range(n):
+        others = np.delete(a, i, axis=0)
+        centre = others.mean(axis=0)
+        signal = float(np.sum(np.abs(a[i] - centre) ** 2)) * (n - 1) / n
+        floor = float(np.sum(np.abs(others - centre) ** 2)) / (n - 2)
+        out.append(_ratio_db(signal, floor))
+    return out
+
+
 def band_evidence_db(
     band: AngleSignal | None,
     stage: PlanetaryStage,
@@ -276,9 +384,14 @@ def band_evidence_db(
 ) -> dict[str, float]:
     """``planet<k>_band_db``, ``sun_band_db``, ``ring_band_db`` of one envelope window.
 
-    The fault orders of :mod:`.evidence` in the separated averages and the carrier TSA of the
-    envelope, separated like the vibration (same sensor angle and windows), in dB over each
-    average's own noise floor; NaN without an envelope.
+    The envelope separated like the vibration (same sensor angle and windows), each planet
+    against the others (:func:`planet_band_dbs`), the sun over the spread of its per-planet
+    averages (:func:`sun_band_db`), both at the orders clear of the envelope's regular
+    content (:func:`band_fault_orders`), so a healthy gearbox's envelope reads a noise null
+    (issue #17: the even/odd floor of :mod:`.evidence` read a healthy LPM sun at −25 … +25
+    dB in steady records); the ring at :func:`.evidence.ring_fault_orders` of the carrier TSA
+    over its own floor (reported only: the planet-pass harmonics of a healthy envelope fall
+    on those orders). NaN without an envelope.
 
     Parameters
     ----------
@@ -296,8 +409,8 @@ def band_evidence_db(
         return dict.fromkeys([*keys, "ring_band_db"], float("nan"))
     m = tsa.mesh_per_carrier_rev(stage)
     settings = tsa.SeparationSettings(window=window, samples_per_tooth=band.samples_per_rev // m)
-    planets, sun = tsa.separate(band, stage, sensor_angle_deg, settings)
-    values = [ev.planet_fault_db(avg, stage) for avg in planets] + [ev.sun_fault_db(sun, stage)]
+    planets, suns = separate_by_planet(band, stage, sensor_angle_deg, settings)
+    values = [*planet_band_dbs(planets, stage), sun_band_db(suns, stage)]
     out = dict(zip(keys, values, strict=True))
     out["ring_band_db"] = ev.ring_fault_db(tsa.carrier_tsa(band, stage), stage)
     return out
