@@ -294,8 +294,8 @@ def band_fault_orders(avg: SyncAverage, stage: PlanetaryStage, leak_period: int)
         Orders where another component leaks coherently (:func:`.evidence.fault_orders`).
     """
     k = ev.fault_orders(avg, leak_period=leak_period)
-    span = ev.REGULAR_PLANET_PASS_SIDEBANDS * stage.n_planets * avg.teeth
-    span /= tsa.mesh_per_carrier_rev(stage)
+    sidebands = ev.REGULAR_PLANET_PASS_SIDEBANDS * stage.n_planets
+    span = sidebands * avg.teeth / tsa.mesh_per_carrier_rev(stage)
     return np.asarray(k[np.abs(k - avg.teeth * np.round(k / avg.teeth)) > span], np.float64)
 
 
