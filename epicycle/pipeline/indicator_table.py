@@ -28,11 +28,9 @@ Column names are stable snake_case:
 * evidence (dB over the local noise floor): ``planet<k>_fault_db``, ``sun_fault_db``,
   ``ring_fault_db``; ``planet<k>_local_db``, the same planet evidence in the local-path
   averages that the rigid-body ring motion cannot spread between planets
-  (:mod:`.local_separation`); ``planet<k>_band_db``, ``sun_band_db``, ``ring_band_db``, the
-  same fault orders in the averages of the squared envelope of the band above the kept orders
-  (:mod:`.band_envelope`: where impacts ring, weighted by each planet's pass window);
-  envelope and order-spectrum lines ``sun_env_db``, ``planet_env_db``, ``sun_sideband_db``,
-  ``planet_sideband_db``;
+  (:mod:`.local_separation`); ``planet<k>_band_db``, ``sun_band_db``, ``ring_band_db``, of the
+  band above the kept orders where impacts ring (:mod:`.band_envelope`); lines ``sun_env_db``,
+  ``planet_env_db``, ``sun_sideband_db``, ``planet_sideband_db`` (envelope, order spectrum);
 * ``raw_*`` statistics of the time signal; ``n_carrier_revs``, ``sensor_angle_deg``,
   ``sensor_angle_estimated_deg``, ``planet_pass_modulation``;
 * operating: ``rpm_mean``, ``rpm_min``, ``rpm_max`` (of the ``[operating]`` shaft, else the
@@ -94,9 +92,8 @@ log = logging.getLogger(__name__)
 SAMPLES_PER_TOOTH = 12
 #: Low-pass of the carrier-angle tracking where it cannot decimate (``order_track``'s
 #: ``anti_alias``): content above the kept orders is removed, never folded into them (issue
-#: #17). The band it removes, where tooth impacts ring, is read as its own evidence instead
-#: (``*_band_db``, :mod:`.band_envelope`). Off, the LPM's planet evidence leant on that band
-#: folded into the fault orders.
+#: #17); the band it removes is read as its own evidence (``*_band_db``). Off, the LPM's
+#: planet evidence leant on that band folded into the fault orders.
 PLANETARY_ANTI_ALIAS = True
 #: Cancel narrow lines fixed in Hz (line pickup) before the averages (:mod:`.line_removal`):
 #: over seconds they leak into the low sun orders and mesh sidebands the evidence reads.
@@ -274,8 +271,7 @@ def _window_averages(
 ) -> _WindowAverages:
     """Carrier TSA, separated planet and sun averages and the evidence of one window.
 
-    ``band``: the same window of the resonance-band envelope (:mod:`.band_envelope`), or
-    ``None`` (its columns are then NaN).
+    ``band``: the same window of the band envelope (:mod:`.band_envelope`; None: NaN columns).
     """
     st = ctx.stage
     carrier = tsa.carrier_tsa(win, st)
