@@ -220,3 +220,28 @@ def test_sun_pattern_reads_its_power_over_the_noise_floor() -> None:
     assert db1 == pytest.approx(10 * math.log10(1 + power / floor0), abs=1.0)
     assert db1 > db0 + 5.0
     assert abs(floor_and_db(noise + mesh)[1] - db0) < 1.0  # pass-modulated mesh: the null
+
+
+def test_ring_defect_reads_over_a_pass_modulated_mesh() -> None:
+    """A ring defect is fixed in space: every planet strikes it once per carrier revolution,
+    through the same path, so its sharp impacts repeat at multiples of N in the carrier TSA
+    up to high orders; the pass modulation of a healthy mesh is smooth (orders ≤ 3N) and
+    the mesh lines keep to h·M ± 3N: neither reaches the ring's fault orders."""
+    stage = _bench_stage()
+    m, q, revs = mesh_per_carrier_rev(stage), 6, 24
+    per_rev = m * q
+    theta = np.arange(per_rev * revs) / per_rev
+    d = np.mod(theta[:, None] - tsa.pass_angles_rev(stage, 90.0)[None, :] + 0.5, 1.0) - 0.5
+    lobes = np.where(np.abs(d) < 0.5 / 3, np.cos(3 * np.pi * d) ** 2, 0.0).sum(axis=1)
+    mesh = 3.0 * lobes * (1.0 + 0.5 * np.cos(2 * np.pi * m * theta))
+    noise = 0.5 * np.random.default_rng(2).standard_normal(theta.size)
+    hits = np.mod(0.3 - np.asarray(stage.planet_angles_rad) / (2 * math.pi), 1.0)
+    gap = np.mod(theta[:, None] - hits[None, :] + 0.5, 1.0) - 0.5
+    impacts = 1.5 * np.exp(-0.5 * (gap / (0.3 / per_rev * q)) ** 2).sum(axis=1)
+    healthy = be.band_evidence_db(_envelope(noise + mesh, per_rev), stage, 90.0)
+    faulty = be.band_evidence_db(_envelope(noise + mesh + impacts, per_rev), stage, 90.0)
+    assert abs(healthy["ring_band_db"]) < 3.0
+    assert faulty["ring_band_db"] > healthy["ring_band_db"] + 10.0
+    # carrier-synchronous: none of it is a sun or planet fault
+    assert abs(faulty["sun_band_db"]) < 3.0
+    assert max(abs(faulty[f"planet{k}_band_db"]) for k in (1, 2, 3)) < 3.0
