@@ -390,8 +390,8 @@ def band_evidence_db(
     content (:func:`band_fault_orders`), so a healthy gearbox's envelope reads a noise null
     (issue #17: the even/odd floor of :mod:`.evidence` read a healthy LPM sun at −25 … +25
     dB in steady records); the ring at :func:`.evidence.ring_fault_orders` of the carrier TSA
-    over its own floor (reported only: the planet-pass harmonics of a healthy envelope fall
-    on those orders). NaN without an envelope.
+    over its own floor (orders clear of the mesh and pass lines: a ring defect's sharp,
+    fixed-path impacts, not the smooth pass modulation). NaN without an envelope.
 
     Parameters
     ----------
