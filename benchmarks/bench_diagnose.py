@@ -23,14 +23,15 @@ DURATION_S = 10.0
 WORKERS = 2
 
 
-def _fleet(folder: Path) -> tuple[list[Path], Path]:
+def fleet(folder: Path, n: int = N_RECORDINGS) -> tuple[list[Path], Path]:
+    """``n`` 10 s bench recordings (UFF58b) of four classes and an 8-run LPM baseline."""
     from epicycle.acquisition import write
     from epicycle.models import simulate
     from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
 
     cfg = load_config(config_path("cantabria_b2b.toml"))
     paths = []
-    for i in range(N_RECORDINGS):
+    for i in range(n):
         fault = ("none", "planet-spall", "sun-crack", "ring-spall")[i % 4]
         rec = simulate(
             cfg,
@@ -61,7 +62,7 @@ def _rate(jobs: list[Job], workers: int) -> float:
 def main() -> None:
     """Print recordings per minute serially and on the pool, and the scaling ratio."""
     with tempfile.TemporaryDirectory() as tmp:
-        paths, base = _fleet(Path(tmp))
+        paths, base = fleet(Path(tmp))
         cfg = str(config_path("cantabria_b2b.toml"))
         jobs = [Job(str(p), cfg, str(base), None, None) for p in paths]
         _rate(jobs[:1], 1)  # warm caches and JIT in this process

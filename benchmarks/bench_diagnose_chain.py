@@ -19,41 +19,15 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from benchmarks.bench_diagnose import DURATION_S, fleet
 from epicycle.apps.diagnose_cmd import Job, diagnose_job
-from epicycle.config import load_config
 from epicycle.pipeline import indicator_table
 from epicycle.resources import config_path
 
 N_RECORDINGS = 8
-DURATION_S = 10.0
 ROUNDS = 3
 #: The acceptance ratio: new chain rate / former chain rate.
 TARGET = 0.8
-
-
-def _fleet(folder: Path) -> tuple[list[Path], Path]:
-    from epicycle.acquisition import write
-    from epicycle.models import simulate
-    from epicycle.rules.montecarlo import MonteCarloSettings, monte_carlo_baseline
-
-    cfg = load_config(config_path("cantabria_b2b.toml"))
-    paths = []
-    for i in range(N_RECORDINGS):
-        fault = ("none", "planet-spall", "sun-crack", "ring-spall")[i % 4]
-        rec = simulate(
-            cfg,
-            fault=fault,
-            speed_rpm=900.0 + 75 * i,
-            duration_s=DURATION_S,
-            fs_hz=20480.0,
-            seed=i,
-            noise_snr_db=30.0,
-        )
-        paths.append(folder / f"run{i}.uff")
-        write(rec, paths[-1])
-    base = folder / "base.json"
-    monte_carlo_baseline(cfg, MonteCarloSettings(runs=8, faulty_runs=1)).save(base)
-    return paths, base
 
 
 def _no_band(*_: Any, **__: Any) -> tuple[None, None]:
@@ -91,7 +65,7 @@ def _cpu_s(jobs: list[Job]) -> float:
 def main() -> None:
     """Print the CPU time of a fleet round with each chain and their throughput ratio."""
     with tempfile.TemporaryDirectory() as tmp:
-        paths, base = _fleet(Path(tmp))
+        paths, base = fleet(Path(tmp), N_RECORDINGS)
         cfg = str(config_path("cantabria_b2b.toml"))
         jobs = [Job(str(p), cfg, str(base), None, None) for p in paths]
         _cpu_s(jobs[:2])  # caches and JIT of both chains
