@@ -22,9 +22,10 @@ band instead of folding it:
    in space, met by every planet once per carrier revolution) at multiples of N in the
    carrier average.
 
-The levels are read in dB over the noise floor of the same average (its even/odd
-half-difference), so they do not depend on the sensor gain, the resonances' frequencies or
-the simulator that made the record.
+The levels are read in dB against a noise null measured in the same window (the sun over
+the spread of its per-planet averages, each planet against the other planets, the ring over
+its carrier TSA's even/odd half-difference, :func:`band_evidence_db`), so they do not depend
+on the sensor gain, the resonances' frequencies or the simulator that made the record.
 """
 
 from __future__ import annotations
@@ -331,8 +332,7 @@ def sun_band_db(suns: list[FloatArray], stage: PlanetaryStage) -> float:
         name="sun", samples=suns[0], teeth=stage.sun_teeth, n_averages=0.0, noise_rms=0.0,
         coverage=1.0, convergence=np.zeros(0), noise_samples=np.zeros_like(suns[0]),
     )  # fmt: skip
-    leak = stage.sun_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
-    k = band_fault_orders(grid, stage, leak).astype(int)
+    k = band_fault_orders(grid, stage, ev.leak_period(stage, "sun")).astype(int)
     if n < 2 or k.size == 0:
         return float("nan")
     a = _order_spectra(suns, k)
@@ -361,8 +361,7 @@ def planet_band_dbs(planets: list[SyncAverage], stage: PlanetaryStage) -> list[f
     n = len(planets)
     if n < 3:
         return [float("nan")] * n
-    leak = stage.planet_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
-    k = band_fault_orders(planets[0], stage, leak).astype(int)
+    k = band_fault_orders(planets[0], stage, ev.leak_period(stage, "planet")).astype(int)
     if k.size == 0:
         return [float("nan")] * n
     a = _order_spectra([p.samples for p in planets], k)

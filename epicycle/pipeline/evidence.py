@@ -70,6 +70,16 @@ def order_power(x: FloatArray, orders: NDArray[np.int_]) -> float:
     return float(2.0 * np.sum(np.abs(spec[orders]) ** 2))
 
 
+def leak_period(stage: PlanetaryStage, member: str) -> int:
+    """Order period at which the other gear leaks coherently into ``member``'s average.
+
+    A sun tooth meets the same planet teeth every g = gcd(Z_s, Z_p) teeth (module
+    docstring): ``"planet"`` → Z_p/g, ``"sun"`` → Z_s/g.
+    """
+    teeth = stage.planet_teeth if member == "planet" else stage.sun_teeth
+    return teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+
+
 def fault_orders(avg: SyncAverage, *, leak_period: int = 0, shaft_orders: int = 1) -> FloatArray:
     """Orders of a gear's own average where its local faults show (module docstring).
 
@@ -94,7 +104,7 @@ def average_fault_db(avg: SyncAverage, orders: FloatArray) -> float:
 
 def planet_fault_db(avg: SyncAverage, stage: PlanetaryStage) -> float:
     """Fault evidence of one planet from its separated average, dB over its noise floor."""
-    leak = stage.planet_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+    leak = leak_period(stage, "planet")
     return average_fault_db(avg, fault_orders(avg, leak_period=leak))
 
 
@@ -123,7 +133,7 @@ def planet_fault_dbs(avgs: list[SyncAverage], stage: PlanetaryStage) -> list[flo
     """
     if not avgs:
         return []
-    leak = stage.planet_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+    leak = leak_period(stage, "planet")
     k = fault_orders(avgs[0], leak_period=leak).astype(int)
     if k.size == 0:
         return [float("nan")] * len(avgs)
@@ -133,7 +143,7 @@ def planet_fault_dbs(avgs: list[SyncAverage], stage: PlanetaryStage) -> list[flo
 
 def sun_fault_db(avg: SyncAverage, stage: PlanetaryStage) -> float:
     """Fault evidence of the sun from the sun average, dB over its noise floor."""
-    leak = stage.sun_teeth // math.gcd(stage.sun_teeth, stage.planet_teeth)
+    leak = leak_period(stage, "sun")
     return average_fault_db(avg, fault_orders(avg, leak_period=leak))
 
 

@@ -160,6 +160,12 @@ class PlanetaryContext:
         """Highest carrier order the tracker must keep: (EVIDENCE_HARMONICS + ½)·M."""
         return min(0.45 * self.samples_per_rev, (ev.EVIDENCE_HARMONICS + 0.5) * self.mesh)
 
+    @property
+    def envelope_grid(self) -> tuple[int, float]:
+        """Band envelope's carrier grid: (samples per revolution, highest kept carrier order)."""
+        q, top = envelope_grid(self.mesh, self.stage.n_planets)
+        return self.mesh * q, top
+
     def carrier_model(self) -> OrderModel:
         """Carrier TSA: mesh M with ±3 planet-pass sidebands (every order if unequally spaced)."""
         if classify_phasing(self.stage).spacing == "equal":
@@ -606,9 +612,8 @@ def track_band(
         if above is None or ch.gaps:
             return None, None
         band_hz = select_band(np.asarray(ch.samples), ch.fs_hz, above[0])
-    q, top = envelope_grid(ctx.mesh, ctx.stage.n_planets)
     env = band_envelope_signal(
-        rec, profile, channel=ctx.channel, grid=(ctx.mesh * q, top), train=ctx.train,
+        rec, profile, channel=ctx.channel, grid=ctx.envelope_grid, train=ctx.train,
         band_hz=band_hz,
     )  # fmt: skip
     return env, band_hz

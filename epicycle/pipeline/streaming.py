@@ -46,7 +46,6 @@ from epicycle.config import GearboxConfig
 from epicycle.core import AngleSignal, Channel, FloatArray, Recording, SpeedProfile
 from epicycle.errors import SignalError
 from epicycle.pipeline import generic
-from epicycle.pipeline.band_envelope import envelope_grid
 from epicycle.pipeline.generic import GenericSettings
 
 # named imports: the package attribute ``epicycle.pipeline.indicators`` is the function
@@ -457,7 +456,7 @@ class IndicatorStream:
         """The envelope of the window starting at ``first_rev`` when buffered, else None."""
         st = self.state
         ctx = self._context()
-        spr = ctx.mesh * envelope_grid(ctx.mesh, ctx.stage.n_planets)[0]
+        spr = ctx.envelope_grid[0]
         a = first_rev * spr - st.band_start_index
         b = a + self.settings.window_revs * spr
         if a < 0 or b > st.band_samples.size:
@@ -469,7 +468,7 @@ class IndicatorStream:
     def _drop_band(self, first_rev: int) -> None:
         st = self.state
         ctx = self._context()
-        spr = ctx.mesh * envelope_grid(ctx.mesh, ctx.stage.n_planets)[0]
+        spr = ctx.envelope_grid[0]
         drop = min(st.band_samples.size, max(0, first_rev * spr - st.band_start_index))
         st.band_samples, st.band_times = st.band_samples[drop:], st.band_times[drop:]
         st.band_start_index += drop

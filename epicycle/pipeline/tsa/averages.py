@@ -237,16 +237,25 @@ class _Accumulated:
     half_difference: FloatArray
 
 
-def _weighted_average(
-    x: FloatArray, bins: NDArray[np.int_], w: FloatArray, n_bins: int, chunk: NDArray[np.int_]
-) -> _Accumulated:
-    """Bin-wise weighted mean, effective counts, noise, convergence and odd/even noise."""
-    wsum = np.bincount(bins, w, n_bins)
-    w2sum = np.bincount(bins, w * w, n_bins)
+def _weighted_bin_mean(
+    x: FloatArray, bins: NDArray[np.int_], w: FloatArray, n_bins: int
+) -> tuple[FloatArray, FloatArray]:
+    """Weighted mean of ``x`` per bin (0 where no weight) and the weight sum per bin."""
+    wsum = np.asarray(np.bincount(bins, w, n_bins), dtype=np.float64)
     acc = np.bincount(bins, w * x, n_bins)
     covered = wsum > 0
     avg = np.zeros(n_bins)
     avg[covered] = acc[covered] / wsum[covered]
+    return avg, wsum
+
+
+def _weighted_average(
+    x: FloatArray, bins: NDArray[np.int_], w: FloatArray, n_bins: int, chunk: NDArray[np.int_]
+) -> _Accumulated:
+    """Bin-wise weighted mean, effective counts, noise, convergence and odd/even noise."""
+    avg, wsum = _weighted_bin_mean(x, bins, w, n_bins)
+    covered = wsum > 0
+    w2sum = np.bincount(bins, w * w, n_bins)
     dev = np.bincount(bins, w * (x - avg[bins]) ** 2, n_bins)
     neff = np.zeros(n_bins)
     neff[covered] = wsum[covered] ** 2 / w2sum[covered]
@@ -735,13 +744,21 @@ def sun_average(
     return _sun_from(passes, stage, q, sig.unit)
 
 
-def _sun_from(passes: list[_PassSamples], stage: PlanetaryStage, q: int, unit: str) -> SyncAverage:
+def _sun_bins(passes: list[_PassSamples], stage: PlanetaryStage, q: int) -> list[NDArray[np.int_]]:
+    """Per planet's window: the sun-average bin (of Z_s·Q) of each of its samples (McFadden
+    1991: tooth Z_s·α_n/2π − σ·M·θ meets planet n at carrier angle θ).
+    """
     n_bins = stage.sun_teeth * q
     sigma = _sun_direction(stage)
-    bins = [
+    return [
         np.mod(sigma * ps.index - _bin_offset(stage, q * stage.sun_teeth, alpha), n_bins)
         for ps, alpha in zip(passes, stage.planet_angles_rad, strict=True)
     ]
+
+
+def _sun_from(passes: list[_PassSamples], stage: PlanetaryStage, q: int, unit: str) -> SyncAverage:
+    n_bins = stage.sun_teeth * q
+    bins = _sun_bins(passes, stage, q)
     acc = _weighted_average(
         np.concatenate([ps.x for ps in passes]),
         np.concatenate(bins),

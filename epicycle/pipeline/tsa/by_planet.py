@@ -15,18 +15,16 @@ the half-difference (issue #17, docs/evidence-transfer.md). McFadden (1991, J. S
 
 from __future__ import annotations
 
-import numpy as np
-
 from epicycle.core import AngleSignal, FloatArray
 from epicycle.kinematics import PlanetaryStage
 from epicycle.pipeline.tsa.averages import (
     SeparationSettings,
     SyncAverage,
-    _bin_offset,
     _fill_empty,
     _pass_samples,
     _planets_from,
-    _sun_direction,
+    _sun_bins,
+    _weighted_bin_mean,
 )
 
 
@@ -60,14 +58,8 @@ def separate_by_planet(
     """
     passes, m, q = _pass_samples(sig, stage, sensor_angle_deg, settings or SeparationSettings())
     n_bins = stage.sun_teeth * q
-    sigma = _sun_direction(stage)
     suns = []
-    for ps, alpha in zip(passes, stage.planet_angles_rad, strict=True):
-        bins = np.mod(sigma * ps.index - _bin_offset(stage, q * stage.sun_teeth, alpha), n_bins)
-        wsum = np.bincount(bins, ps.w, n_bins)
-        acc = np.bincount(bins, ps.w * ps.x, n_bins)
-        covered = wsum > 0
-        avg = np.zeros(n_bins)
-        avg[covered] = acc[covered] / wsum[covered]
-        suns.append(_fill_empty(avg, covered))
+    for ps, bins in zip(passes, _sun_bins(passes, stage, q), strict=True):
+        avg, wsum = _weighted_bin_mean(ps.x, bins, ps.w, n_bins)
+        suns.append(_fill_empty(avg, wsum > 0))
     return _planets_from(passes, stage, m, q, sig.unit), suns

@@ -29,19 +29,6 @@ RIGID_RING_ORDERS = 1
 WEIGHT_RING_ORDERS = 2
 
 
-def _lines_beyond(m: int, n: int, top: float, rigid: int) -> list[tuple[int, NDArray[np.int_]]]:
-    """Per mesh harmonic h (h·M ≢ 0 mod N): lines k ≡ 0 (mod N), rigid < |k − h·M| < 2N, k < top."""
-    out = []
-    for h in range(1, int(top // m) + 1):
-        if (h * m) % n == 0:
-            continue
-        k = np.arange(h * m - 2 * n + 1, h * m + 2 * n)
-        k = k[(k % n == 0) & (np.abs(k - h * m) > rigid) & (k < top)]
-        if k.size:
-            out.append((h, k))
-    return out
-
-
 def _resolves_pass(lines: list[tuple[int, NDArray[np.int_]]], n: int) -> bool:
     """True when S(β) of these lines repeats every 360°/N only, not more often.
 
@@ -76,7 +63,15 @@ def sideband_lines(
     rigid : int
         Largest |q| left out for the ring's rigid-body motion.
     """
-    return _lines_beyond(m, n, top, rigid)
+    out = []
+    for h in range(1, int(top // m) + 1):
+        if (h * m) % n == 0:
+            continue
+        k = np.arange(h * m - 2 * n + 1, h * m + 2 * n)
+        k = k[(k % n == 0) & (np.abs(k - h * m) > rigid) & (k < top)]
+        if k.size:
+            out.append((h, k))
+    return out
 
 
 def sideband_line_sets(m: int, n: int, top: float) -> list[list[tuple[int, NDArray[np.int_]]]]:
